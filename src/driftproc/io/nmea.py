@@ -27,18 +27,20 @@ memory grows with the number of epochs, not with the file size.
 
 from __future__ import annotations
 
+import logging
 import os
+import re
+import sys
+import types
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
-from numba import njit
 
 from driftproc.errors import InputError, ParseError
 from driftproc.io.base import ReadResult, make_raw
 from driftproc.schema import KNOT_MS, Flag
 
-__all__ = ["read_nmea", "parse_nmea_bytes", "CHECKSUM_MODES"]
+__all__ = ["read_nmea", "parse_nmea_bytes", "CHECKSUM_MODES", "ENGINES", "PYTHON_MAX_BYTES"]
 
 CHECKSUM_MODES = ("verify", "require", "ignore")
 
@@ -54,8 +56,76 @@ NS_PER_S = 1_000_000_000
 DAY_NS = 86400 * NS_PER_S
 
 
-# ----------------------------------------------------------------------------- numba
-@njit(cache=True, inline="always")
+#: inputs below this many bytes are parsed by the kernels run as plain Python, larger ones
+#: by the same kernels compiled with numba (see "Two engines" in the module docstring)
+PYTHON_MAX_BYTES = 2 << 20
+ENGINES = ("auto", "python", "numba")
+#: files above this size get a progress bar (stderr on a terminal, not with -q)
+PROGRESS_MIN_BYTES = 64 << 20
+
+log = logging.getLogger(__name__)
+
+
+# ----------------------------------------------------------------------------- kernels
+# The kernels are written once, in the subset of Python that numba compiles, and run in one
+# of two ways: as plain Python (the functions below, no numba import at all), or compiled by
+# numba.njit(cache=True) from the same code (built on first use by _jit_kernels).
+_KERNELS: list[tuple[str, str, dict]] = []
+
+
+def _kernel(name: str | None = None, **options):
+    """Register a function as a kernel (numba options for its compiled form).
+
+    ``name``: the name the compiled kernels call it by, when the plain-Python engine binds
+    that name to a faster equivalent written for CPython (tested equal on fuzzed input).
+    """
+
+    def deco(f):
+        _KERNELS.append((name or f.__name__, f.__name__, options))
+        return f
+
+    return deco
+
+
+def _wrap_i64(v):
+    """An integer reduced to int64 (two's complement), as numba's int64 arithmetic leaves it.
+
+    Plain Python integers do not overflow; applying this once to the result of a sum of
+    products gives the same value as wrapping at every step (arithmetic modulo 2**64).
+    """
+    if -(1 << 63) <= v < (1 << 63):
+        return v
+    return ((v + (1 << 63)) & ((1 << 64) - 1)) - (1 << 63)
+
+
+_JIT: dict | None = None
+
+
+def _jit_kernels() -> dict:
+    """The kernels compiled by numba (imported here: 0.5 s, plus ~0.5-1 s to load the cache).
+
+    Each kernel is rebuilt from its own code object over a copy of this module's globals in
+    which every other kernel name is bound to its compiled dispatcher, so the compiled
+    ``_scan`` calls compiled helpers while the module-level names stay plain Python.
+    """
+    global _JIT
+    if _JIT is None:
+        from numba import njit
+
+        g = dict(globals())
+        g["_wrap_i64"] = njit(inline="always")(lambda v: v)  # int64 arithmetic wraps already
+        for name, fname, options in _KERNELS:
+            f = globals()[fname]
+            clone = types.FunctionType(f.__code__, g, f.__name__, f.__defaults__, f.__closure__)
+            clone.__qualname__ = f.__qualname__
+            clone.__module__ = f.__module__
+            clone.__doc__ = f.__doc__
+            g[name] = njit(cache=True, **options)(clone)
+        _JIT = g
+    return _JIT
+
+
+@_kernel(inline="always")
 def _hexval(c):
     if 48 <= c <= 57:
         return c - 48
@@ -66,7 +136,7 @@ def _hexval(c):
     return -1
 
 
-@njit(cache=True)
+@_kernel()
 def _parse_num(buf, a, b):
     """Decimal number in buf[a:b] -> (value, ok). Empty -> (nan, True)."""
     if a >= b:
@@ -97,7 +167,7 @@ def _parse_num(buf, a, b):
     return (-v if neg else v), True
 
 
-@njit(cache=True)
+@_kernel()
 def _parse_int(buf, a, b):
     if a >= b:
         return -1, True
@@ -107,10 +177,10 @@ def _parse_int(buf, a, b):
         if c < 48 or c > 57:
             return -1, False
         v = v * 10 + (c - 48)
-    return v, True
+    return _wrap_i64(v), True
 
 
-@njit(cache=True)
+@_kernel()
 def _parse_tod(buf, a, b):
     """hhmmss[.sss...] -> ns since midnight, or -1. ok=False when malformed."""
     if a >= b:
@@ -143,7 +213,7 @@ def _parse_tod(buf, a, b):
     return ((hh * 60 + mm) * 60 + ss) * NS_PER_S + frac, True
 
 
-@njit(cache=True)
+@_kernel()
 def _parse_coord(buf, a, b, ha, hb, is_lat):
     """(d)ddmm.mmmm + hemisphere -> signed degrees; (nan, True) when empty."""
     if a >= b and ha >= hb:
@@ -156,6 +226,7 @@ def _parse_coord(buf, a, b, ha, hb, is_lat):
     while i < b and 48 <= buf[i] <= 57:
         ip = ip * 10 + (buf[i] - 48)
         i += 1
+    ip = _wrap_i64(ip)
     if i == a:
         return np.nan, False
     fr = 0.0
@@ -197,7 +268,7 @@ def _parse_coord(buf, a, b, ha, hb, is_lat):
     return v, True
 
 
-@njit(cache=True)
+@_kernel()
 def _days_from_civil(y, m, d):
     """Days since 1970-01-01 of a proleptic Gregorian date (H. Hinnant's algorithm)."""
     y -= m <= 2
@@ -209,7 +280,7 @@ def _days_from_civil(y, m, d):
     return era * 146097 + doe - 719468
 
 
-@njit(cache=True)
+@_kernel()
 def _valid_dmy(d, m, y):
     if m < 1 or m > 12 or d < 1:
         return False
@@ -223,7 +294,7 @@ def _valid_dmy(d, m, y):
 
 
 #: GNS mode chars -> GGA quality codes: N0 A1 D2 P3 R4 F5 E6 M7 S8
-@njit(cache=True, inline="always")
+@_kernel(inline="always")
 def _gns_code(mc):
     if mc == 78:
         return 0
@@ -250,7 +321,66 @@ def _gns_code(mc):
 _GNS_RANK = np.array([0, 1, 2, 3, 5, 4, 0, 0, 0], np.int8)
 
 
-@njit(cache=True, nogil=True)
+@_kernel(inline="always", name="_body")
+def _body_loop(buf, j, limit, fpos):
+    """Sentence body from j: (end, XOR checksum, number of commas); comma k at fpos[k] (k < 40).
+
+    The body ends at the first byte that is not printable ASCII, or at ``$`` or ``*``.
+    """
+    x = 0
+    nf = 0
+    while j < limit:
+        cj = buf[j]
+        if cj < 32 or cj > 126 or cj == 36 or cj == 42:
+            break
+        if cj == 44:
+            nf += 1
+            if nf < 40:
+                fpos[nf] = j
+        x ^= cj
+        j += 1
+    return j, x, nf
+
+
+_BODY_END = re.compile(rb"[^\x20-\x7e]|[$*]")
+
+
+def _body(buf, j, limit, fpos):
+    """:func:`_body_loop` for plain Python, with bytes methods (C loops) instead of a byte loop."""
+    m = _BODY_END.search(buf, j, limit)
+    end = m.start() if m is not None else limit
+    seg = buf[j:end]
+    n = end - j
+    x = 0
+    if n:
+        x = int.from_bytes(seg, "little")
+        width = 1
+        while width < n:
+            width <<= 1
+        while width > 1:  # fold halves: byte-wise XOR of the two halves, down to one byte
+            width >>= 1
+            x = (x >> (8 * width)) ^ (x & ((1 << (8 * width)) - 1))
+    nf = seg.count(b",")
+    k = seg.find(b",")
+    f = 1
+    while k >= 0 and f < 40:
+        fpos[f] = j + k
+        f += 1
+        k = seg.find(b",", k + 1)
+    return end, x, nf
+
+
+@_kernel(inline="always", name="_new_fpos")
+def _new_fpos_array():
+    return np.empty(40, np.int64)
+
+
+def _new_fpos():
+    """Field-delimiter positions of one sentence (a list for plain Python: faster items)."""
+    return [0] * 40
+
+
+@_kernel(nogil=True)
 def _scan(buf, final, ck_mode, out_typ, out_tod, out_date, out_lat, out_lon, out_alt,
           out_q, out_ns, out_hdop, out_sog, out_cog, out_stat, out_mode, out_hacc, counts):
     """Find, check and decode sentences in buf. Returns (n_sentences, bytes_consumed).
@@ -258,7 +388,7 @@ def _scan(buf, final, ck_mode, out_typ, out_tod, out_date, out_lat, out_lon, out
     When not ``final``, stops at the last line end so that the caller can carry
     the incomplete tail over to the next chunk.
     """
-    n = buf.size
+    n = len(buf)
     limit = n
     if not final:
         limit = -1
@@ -269,7 +399,7 @@ def _scan(buf, final, ck_mode, out_typ, out_tod, out_date, out_lat, out_lon, out
         if limit < 0:
             return 0, 0
     ns = 0
-    fpos = np.empty(40, np.int64)
+    fpos = _new_fpos()
     i = 0
     line_start = True
     junk = 0  # non-whitespace junk bytes seen on the current line outside sentences
@@ -301,20 +431,8 @@ def _scan(buf, final, ck_mode, out_typ, out_tod, out_date, out_lat, out_lon, out
         line_start = False
         # ---- a sentence candidate starting at i
         start = i
-        j = i + 1
-        x = 0
-        nf = 0
         fpos[0] = i  # position of the delimiter before field k (field 0 = address)
-        while j < limit:
-            cj = buf[j]
-            if cj < 32 or cj > 126 or cj == 36 or cj == 42:
-                break
-            if cj == 44:
-                nf += 1
-                if nf < 40:
-                    fpos[nf] = j
-            x ^= cj
-            j += 1
+        j, x, nf = _body(buf, i + 1, limit, fpos)
         body_end = j
         has_ck = False
         ck_ok = False
@@ -428,7 +546,8 @@ def _scan(buf, final, ck_mode, out_typ, out_tod, out_date, out_lat, out_lon, out
             if typ == T_GGA:
                 qi, ok4 = _parse_int(buf, fpos[6] + 1, fpos[7])
                 if qi > 9:
-                    ok4 = False
+                    ok4 = False  # the sentence is rejected: its quality is never stored
+                    qi = -1
                 q = np.int8(qi)
                 mode = np.uint8(0)
             else:
@@ -555,7 +674,7 @@ def _scan(buf, final, ck_mode, out_typ, out_tod, out_date, out_lat, out_lon, out
 _POS_PRI = np.array([9, 0, 2, 3, 1, 9, 9, 9], np.int8)
 
 
-@njit(cache=True, nogil=True)
+@_kernel(nogil=True)
 def _merge(typ, tod, date, lat, lon, alt, q, nsat, hdop, sog, cog, stat, mode, hacc,
            e_tod, e_date, e_lat, e_lon, e_alt, e_q, e_ns, e_hdop, e_sog, e_cog,
            e_stat, e_gsa, e_hacc, e_ppri, e_types):
@@ -567,7 +686,7 @@ def _merge(typ, tod, date, lat, lon, alt, q, nsat, hdop, sog, cog, stat, mode, h
     """
     ne = -1
     cur = np.int64(-2)
-    for k in range(typ.size):
+    for k in range(len(typ)):
         t = typ[k]
         if t != T_GSA:
             if tod[k] < 0:
@@ -652,14 +771,48 @@ _EPOCH_FIELDS = [
 _CK = {"verify": 0, "require": 1, "ignore": 2}
 
 
-def _parse_chunk(buf: np.ndarray, final: bool, ck_mode: int, counts: np.ndarray):
-    cap = int(np.count_nonzero(buf == 36)) + 1
+def _parse_chunk(data: bytes, final: bool, ck_mode: int, counts: np.ndarray, engine: str):
+    """Scan and merge one line-aligned chunk with the kernels run by ``engine``.
+
+    ``engine="python"`` runs the kernels as plain Python over ``bytes`` (whose items are
+    Python ints, as numba's integer promotion of uint8 gives).  Where numba would silently
+    truncate a value into a narrower integer column (an absurd 20-digit field), numpy refuses
+    (OverflowError); the chunk is then parsed again compiled, so both engines give the same
+    result for every input.
+    """
+    if engine == "python":
+        c = np.zeros(N_COUNTS, np.int64)
+        try:
+            ep, used = _run_kernels(_scan, _merge, bytes(data), final, ck_mode, c, as_lists=True)
+        except (OverflowError, ValueError):
+            log.debug("a field out of range for the plain-Python kernels; parsing the chunk compiled")
+        else:
+            counts += c
+            return ep, used
+    jit = _jit_kernels()
+    buf = np.frombuffer(data, dtype=np.uint8)
+    return _run_kernels(jit["_scan"], jit["_merge"], buf, final, ck_mode, counts, as_lists=False)
+
+
+def _run_kernels(scan, merge, buf, final, ck_mode, counts, *, as_lists: bool):
+    cap = buf.count(b"$") + 1 if isinstance(buf, bytes) else int(np.count_nonzero(buf == 36)) + 1
     s = {name: np.empty(cap, dt) for name, dt in _SENT_FIELDS}
-    nsent, used = _scan(buf, final, ck_mode, *(s[name] for name, _ in _SENT_FIELDS), counts)
+    nsent, used = scan(buf, final, ck_mode, *(s[name] for name, _ in _SENT_FIELDS), counts)
     s = {k: v[:nsent] for k, v in s.items()}
     e = {name: np.empty(max(nsent, 1), dt) for name, dt in _EPOCH_FIELDS}
-    ne = _merge(*(s[name] for name, _ in _SENT_FIELDS), *(e[name] for name, _ in _EPOCH_FIELDS))
+    # plain Python reads list items (Python ints/floats: numba's typing of `1 << t` on an int8 t
+    # is int64, numpy's would be int8)
+    ins = [s[name].tolist() if as_lists else s[name] for name, _ in _SENT_FIELDS]
+    ne = merge(*ins, *(e[name] for name, _ in _EPOCH_FIELDS))
     return {k: v[:ne] for k, v in e.items()}, used
+
+
+def _choose_engine(engine: str, nbytes: int) -> str:
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, not {engine!r}")
+    if engine == "auto":
+        return "python" if nbytes <= PYTHON_MAX_BYTES else "numba"
+    return engine
 
 
 def _join_boundary(a: dict, b: dict) -> tuple[dict, dict]:
@@ -685,72 +838,136 @@ def _join_boundary(a: dict, b: dict) -> tuple[dict, dict]:
     return a, b
 
 
-def parse_nmea_bytes(data: bytes, *, checksum: str = "verify"):
-    """Decode NMEA bytes held in memory. Returns ``(epochs: dict of arrays, counts)``."""
+def parse_nmea_bytes(data: bytes, *, checksum: str = "verify", engine: str = "auto"):
+    """Decode NMEA bytes held in memory.
+
+    Parameters
+    ----------
+    data : bytes
+        The log's bytes.
+    checksum : {"verify", "require", "ignore"}
+        Checksum policy (see module docstring).
+    engine : {"auto", "python", "numba"}
+        Run the kernels as plain Python or compiled; ``auto`` picks plain Python up to
+        :data:`PYTHON_MAX_BYTES`.  Both give bit-identical results.
+
+    Returns
+    -------
+    epochs : dict of ndarray
+        One entry per epoch (``tod`` ns since midnight, ``date`` days since 1970 or -1, ...).
+    counts : ndarray of int64
+        Bad lines by reason (:data:`BAD_NAMES`), decoded sentences, other sentences, comments.
+    """
     if checksum not in _CK:
         raise ValueError(f"checksum must be one of {CHECKSUM_MODES}, not {checksum!r}")
     counts = np.zeros(N_COUNTS, np.int64)
-    buf = np.frombuffer(data, dtype=np.uint8)
-    ep, _ = _parse_chunk(buf, True, _CK[checksum], counts)
+    ep, _ = _parse_chunk(data, True, _CK[checksum], counts, _choose_engine(engine, len(data)))
     return ep, counts
 
 
-def _read_epochs(path: Path, ck_mode: int, chunk_bytes: int):
-    """Parse a file in line-aligned chunks on two threads (the kernels release the GIL).
+class _Bar:
+    """A tqdm byte counter on stderr for a large file, only on a terminal and not with -q."""
+
+    def __init__(self, total: int, name: str, enabled: bool | None):
+        self.bar = None
+        if enabled is None:
+            enabled = (
+                total >= PROGRESS_MIN_BYTES
+                and sys.stderr.isatty()
+                and logging.getLogger("driftproc").getEffectiveLevel() <= logging.WARNING
+            )
+        if enabled:
+            try:
+                from tqdm import tqdm
+            except ImportError:  # the bar is a convenience
+                return
+            self.bar = tqdm(total=total, desc=f"reading {name}", unit="B", unit_scale=True,
+                            file=sys.stderr, leave=False)
+
+    def update(self, n: int) -> None:
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+#: worker threads parsing chunks with the compiled kernels (they release the GIL); measured
+#: in docs/processing.md section 7
+NUMBA_THREADS = 2
+
+
+def _read_epochs(path: Path, ck_mode: int, chunk_bytes: int, engine: str = "auto",
+                 progress: bool | None = None):
+    """Parse a file in line-aligned chunks (compiled: on worker threads, kernels release the GIL).
 
     At most three chunks are in flight, so memory stays bounded by the chunk
     size, not the file size.  The file's SHA-256 is computed on the way (the
     provenance record needs it; hashing separately would read the file twice).
     """
     import hashlib
-    from concurrent.futures import ThreadPoolExecutor
 
-    counts_list: list[np.ndarray] = []
-    results = []
+    counts = np.zeros(N_COUNTS, np.int64)
     sha = hashlib.sha256()
     total = 0
-
-    def work(data: bytes):
-        c = np.zeros(N_COUNTS, np.int64)
-        ep, _ = _parse_chunk(np.frombuffer(data, dtype=np.uint8), True, ck_mode, c)
-        return ep, c
-
     parts: list[dict] = []
 
-    def collect(fut):
-        ep, c = fut.result()
-        counts_list.append(c)
-        if parts:
-            parts[-1], ep = _join_boundary(parts[-1], ep)
-        if len(ep["tod"]):
-            parts.append(ep)
+    with open(path, "rb") as f:
+        size = os.fstat(f.fileno()).st_size
+        engine = _choose_engine(engine, size)
+        bar = _Bar(size, path.name, progress)
 
-    with open(path, "rb") as f, ThreadPoolExecutor(2) as ex:
-        carry = b""
-        while True:
-            block = f.read(chunk_bytes)
-            sha.update(block)
-            total += len(block)
-            if not block:
-                data, carry = carry, b""
-            else:
-                data = carry + block
-                cut = max(data.rfind(b"\n"), data.rfind(b"\r")) + 1
-                if cut <= 0 and len(data) < 4 * chunk_bytes:
-                    carry = data  # no line end yet: read more
-                    continue
-                if cut <= 0:
-                    cut = len(data)  # a pathological file without line ends
-                data, carry = data[:cut], data[cut:]
-            if data:
-                results.append(ex.submit(work, data))
-            while len(results) > 2 or (results and not block):
+        def work(data: bytes):
+            c = np.zeros(N_COUNTS, np.int64)
+            ep, _ = _parse_chunk(data, True, ck_mode, c, engine)
+            return ep, c
+
+        def collect(res):
+            nonlocal counts
+            ep, c = res.result() if hasattr(res, "result") else res
+            counts += c
+            if parts:
+                parts[-1], ep = _join_boundary(parts[-1], ep)
+            if len(ep["tod"]):
+                parts.append(ep)
+
+        ex = None
+        if engine == "numba" and NUMBA_THREADS > 1 and size > chunk_bytes:
+            from concurrent.futures import ThreadPoolExecutor
+
+            ex = ThreadPoolExecutor(NUMBA_THREADS)
+        results: list = []
+        try:
+            carry = b""
+            while True:
+                block = f.read(chunk_bytes)
+                sha.update(block)
+                total += len(block)
+                bar.update(len(block))
+                if not block:
+                    data, carry = carry, b""
+                else:
+                    data = carry + block
+                    cut = max(data.rfind(b"\n"), data.rfind(b"\r")) + 1
+                    if cut <= 0 and len(data) < 4 * chunk_bytes:
+                        carry = data  # no line end yet: read more
+                        continue
+                    if cut <= 0:
+                        cut = len(data)  # a pathological file without line ends
+                    data, carry = data[:cut], data[cut:]
+                if data:
+                    results.append(ex.submit(work, data) if ex is not None else work(data))
+                while len(results) > 2 or (results and (not block or ex is None)):
+                    collect(results.pop(0))
+                if not block:
+                    break
+            while results:
                 collect(results.pop(0))
-            if not block:
-                break
-        while results:
-            collect(results.pop(0))
-    counts = np.sum(counts_list, axis=0) if counts_list else np.zeros(N_COUNTS, np.int64)
+        finally:
+            if ex is not None:
+                ex.shutdown(wait=True)
+            bar.close()
     if not parts:
         ep = {name: np.empty(0, dt) for name, dt in _EPOCH_FIELDS}
     else:
@@ -800,6 +1017,8 @@ def read_nmea(
     checksum: str = "verify",
     date: str | None = None,
     chunk_bytes: int = 16 << 20,
+    engine: str = "auto",
+    progress: bool | None = None,
 ) -> ReadResult:
     """Read an NMEA 0183 log into one row per epoch.
 
@@ -813,6 +1032,13 @@ def read_nmea(
         ISO date (``YYYY-MM-DD``, UTC) of the first epoch for logs without RMC/ZDA.
     chunk_bytes : int
         Bytes read per chunk (memory bound).
+    engine : {"auto", "python", "numba"}
+        How the kernels run: plain Python (no numba import; the fast choice for a small
+        file, where importing numba and loading its cache costs ~1 s) or compiled.
+        ``auto``: plain Python up to :data:`PYTHON_MAX_BYTES`.  Results are bit-identical.
+    progress : bool, optional
+        A progress bar on stderr; default: for files above :data:`PROGRESS_MIN_BYTES` when
+        stderr is a terminal and driftproc's log level is WARNING or lower (not with ``-q``).
 
     Returns
     -------
@@ -821,9 +1047,13 @@ def read_nmea(
         where no date could be found (flag ``NO_DATE``).  Epochs with neither
         position nor date information are dropped (e.g. a lone ZDA).
     """
+    import pandas as pd
+
     path = Path(path)
     if checksum not in _CK:
         raise ValueError(f"checksum must be one of {CHECKSUM_MODES}, not {checksum!r}")
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, not {engine!r}")
     first_day = None
     if date is not None:
         try:
@@ -831,7 +1061,7 @@ def read_nmea(
         except (ValueError, TypeError):
             raise ValueError(f"--date {date!r} is not a date (use YYYY-MM-DD)") from None
     try:
-        ep, counts, nbytes, sha256 = _read_epochs(path, _CK[checksum], int(chunk_bytes))
+        ep, counts, nbytes, sha256 = _read_epochs(path, _CK[checksum], int(chunk_bytes), engine, progress)
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
     except IsADirectoryError:
