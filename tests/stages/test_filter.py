@@ -62,7 +62,7 @@ def test_settling_length_is_where_the_impulse_response_tail_is_one_percent():
 
 
 def _gridded(track, **kw):
-    return fill_gaps(track(**kw), max_gap_s=10.0)
+    return fill_gaps(track(**kw), max_gap_s=10.0)[0]
 
 
 def test_filters_each_segment_on_its_own_and_flags_edges(track):
@@ -137,7 +137,7 @@ def test_drifters_at_different_rates_are_filtered_at_their_own_rate(track):
 
     a = track(n=600, drifter="A", dt_s=1.0, noise_m=1.0)
     b = track(n=3000, drifter="B", dt_s=0.2, noise_m=1.0, seed=5)
-    g = fill_gaps(pd.concat([a, b], ignore_index=True))
+    g = fill_gaps(pd.concat([a, b], ignore_index=True))[0]
     out = lowpass(g, cutoff_hz=0.05)
     for d, fs in (("A", 1.0), ("B", 5.0)):
         m = (g["drifter"] == d).to_numpy()

@@ -16,19 +16,19 @@ def test_gap_of_exactly_max_gap_is_filled_and_one_longer_splits(track):
     # slots 100..109 missing: a 10 s gap (fixes at t=99 and t=110) -> filled
     # slots 300..310 missing: an 11 s gap -> split, nothing filled
     df = track(500, drop=list(range(100, 110)) + list(range(300, 311)))
-    out = fill_gaps(df, max_gap_s=10.0)
+    out, report = fill_gaps(df, max_gap_s=10.0)
     t = (out["time"] - out["time"].iloc[0]).dt.total_seconds().to_numpy()
     assert out["interpolated"].sum() == 10
     assert set(t[out["interpolated"].to_numpy()]) == set(range(100, 110))
     assert not np.isin(np.arange(300, 311), t).any()
     assert out["segment"].tolist() == [0] * 300 + [1] * (500 - 311)
-    rep = out.attrs["report"]["drifters"]["D1"]
+    rep = report["drifters"]["D1"]
     assert (rep["gaps_filled"], rep["gaps_split"], rep["segments"]) == (1, 1, 2)
 
 
 def test_filled_positions_are_linear_between_neighbours(track):
     df = track(50, u=0.5, v=0.0, drop=[10, 11, 12])
-    out = fill_gaps(df, max_gap_s=10)
+    out = fill_gaps(df, max_gap_s=10)[0]
     e = out["easting"].to_numpy()
     # constant velocity: linear interpolation is exact
     np.testing.assert_allclose(e[10:13], 380000.0 + 0.5 * np.array([10, 11, 12]), rtol=0, atol=1e-9)
@@ -38,7 +38,7 @@ def test_rejected_fixes_count_as_missing(track):
     df = track(100)
     df.loc[40:44, "rejected"] = True
     df.loc[40:44, "easting"] = np.nan  # a rejected fix may have no position at all
-    out = fill_gaps(df, max_gap_s=10)
+    out = fill_gaps(df, max_gap_s=10)[0]
     assert len(out) == 100
     assert out["interpolated"].to_numpy()[40:45].all()
     assert np.isfinite(out["easting"]).all()
@@ -48,7 +48,7 @@ def test_rejected_fixes_count_as_missing(track):
 def test_pchip_keeps_real_fixes_and_monotone_data_monotone(track):
     df = track(200, u=0.4, noise_m=0.0, drop=range(50, 58))
     df["easting"] = 380000.0 + np.cumsum(np.abs(np.sin(np.arange(len(df)) / 7.0))) * 3.0
-    out = fill_gaps(df, max_gap_s=10, method="pchip")
+    out = fill_gaps(df, max_gap_s=10, method="pchip")[0]
     real = ~out["interpolated"].to_numpy()
     np.testing.assert_array_equal(out["easting"].to_numpy()[real], df["easting"].to_numpy())
     assert np.all(np.diff(out["easting"].to_numpy()) >= 0)
@@ -64,8 +64,8 @@ def test_input_is_not_modified(track):
 def test_several_drifters_each_on_their_own_interval(track):
     a = track(60, drifter="A", dt_s=1.0, drop=[3])
     b = track(60, drifter="B", dt_s=0.2, drop=[10, 11], t0="2024-03-01T00:00:07Z")
-    out = fill_gaps(pd.concat([b, a], ignore_index=True), max_gap_s=1.0)
-    rep = out.attrs["report"]["drifters"]
+    out, report = fill_gaps(pd.concat([b, a], ignore_index=True), max_gap_s=1.0)
+    rep = report["drifters"]
     assert rep["A"]["interval_s"] == 1.0 and rep["B"]["interval_s"] == 0.2
     assert out.groupby("drifter")["interpolated"].sum().to_dict() == {"A": 1, "B": 2}
 
@@ -105,7 +105,7 @@ def test_detect_interval_is_the_mode_not_the_median():
 def test_properties_real_fixes_unchanged_and_no_fill_across_long_gaps(track, holes, max_gap_s, method):
     drop = sorted({i for a, L in holes for i in range(a, min(a + L, 399))})
     df = track(400, noise_m=1.5, drop=drop, seed=len(drop))
-    out = fill_gaps(df, max_gap_s=float(max_gap_s), method=method)
+    out = fill_gaps(df, max_gap_s=float(max_gap_s), method=method)[0]
     t_in = (df["time"] - df["time"].iloc[0]).dt.total_seconds().round().astype(int).to_numpy()
     t_out = (out["time"] - df["time"].iloc[0]).dt.total_seconds().round().astype(int).to_numpy()
     real = ~out["interpolated"].to_numpy()
@@ -137,6 +137,15 @@ def test_split_runs_docstring_case():
 
 
 def test_rerunning_the_stage_changes_nothing(track):
-    once = fill_gaps(track(300, noise_m=1.0, drop=list(range(50, 55)) + list(range(100, 130))), max_gap_s=10)
-    twice = fill_gaps(once, max_gap_s=10)
+    once, rep1 = fill_gaps(track(300, noise_m=1.0, drop=list(range(50, 55)) + list(range(100, 130))), max_gap_s=10)
+    twice, rep2 = fill_gaps(once, max_gap_s=10)
     pd.testing.assert_frame_equal(twice, once)
+    assert rep2["interpolated"] == rep1["interpolated"] == 5 and rep2["rows_out"] == rep1["rows_out"] == 300 - 30
+
+
+def test_returns_frame_and_report_without_attrs(track):
+    """The report is returned, not carried in attrs (pandas deep-copies attrs on every operation)."""
+    out, report = fill_gaps(track(100, drop=[5, 6]), max_gap_s=10)
+    assert out.attrs == {}
+    assert report["rows_out"] == 100 and report["interpolated"] == 2
+    assert report["drifters"]["D1"]["gaps_filled"] == 1

@@ -20,7 +20,7 @@ def _with_burst(track, *, start=300, length=8, speed=3.5, bearing_deg=90.0, nois
     b = np.deg2rad(bearing_deg)
     df["easting"] += along * np.sin(b)
     df["northing"] += along * np.cos(b)
-    return fill_gaps(df, max_gap_s=10)
+    return fill_gaps(df, max_gap_s=10)[0]
 
 
 def test_a_bore_burst_is_detected_and_splits_the_segment(track):
@@ -47,7 +47,7 @@ def test_an_offshore_rip_is_not_surfing_when_onshore_is_known(track):
 
 
 def test_noise_alone_gives_no_event(track):
-    g = fill_gaps(track(3600, u=0.5, v=0.5, noise_m=0.6, seed=4), max_gap_s=10)
+    g = fill_gaps(track(3600, u=0.5, v=0.5, noise_m=0.6, seed=4), max_gap_s=10)[0]
     assert reject_surfing(g).attrs["report"]["surfing_samples"] == 0
 
 
@@ -78,7 +78,7 @@ def test_needs_the_gap_stage(track):
     with pytest.raises(ValueError, match="driftproc gaps"):
         reject_surfing(track(50))
     with pytest.raises(ValueError, match="shore_normal_deg"):
-        reject_surfing(fill_gaps(track(50)), direction="onshore")
+        reject_surfing(fill_gaps(track(50))[0], direction="onshore")
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -102,7 +102,7 @@ def test_refilling_never_joins_segments_the_gap_stage_split(track):
     df = track(600, u=0.0, v=0.3, noise_m=0.5, seed=2, drop=range(200, 220))  # a 20 s dropout
     k = np.arange(600)[np.r_[0:200, 220:600]]
     df["easting"] += 3.5 * np.clip(k - 225, 0, 6)  # a burst just after it
-    g = fill_gaps(df, max_gap_s=10)
+    g = fill_gaps(df, max_gap_s=10)[0]
     assert g["segment"].nunique() == 2
     out = reject_surfing(g, shore_normal_deg=90.0, max_gap_s=60)
     assert out.attrs["report"]["n_events"] == 1

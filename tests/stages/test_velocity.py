@@ -13,7 +13,7 @@ from driftproc.stages.velocity import centred_difference, five_point_difference,
 
 @pytest.mark.parametrize("scheme", ["centred", "five_point"])
 def test_constant_velocity_gives_exact_velocity_and_zero_acceleration(track, scheme):
-    g = fill_gaps(track(300, u=0.42, v=-0.17), max_gap_s=10)
+    g = fill_gaps(track(300, u=0.42, v=-0.17), max_gap_s=10)[0]
     out = velocity(g, scheme=scheme)
     inner = out.iloc[2:-2]
     np.testing.assert_allclose(inner["u"], 0.42, rtol=0, atol=1e-9)
@@ -55,7 +55,7 @@ def test_finite_difference_gain_matches_eq_40(f_hz):
 
 
 def test_never_differences_across_a_gap(track):
-    g = fill_gaps(track(200, u=0.3, drop=range(100, 130)), max_gap_s=10)
+    g = fill_gaps(track(200, u=0.3, drop=range(100, 130)), max_gap_s=10)[0]
     out = velocity(g)
     for s, grp in out.groupby("segment"):
         assert np.isnan(grp["u"].iloc[0]) and np.isnan(grp["u"].iloc[-1])
@@ -64,7 +64,7 @@ def test_never_differences_across_a_gap(track):
 
 
 def test_local_frame_and_noise_report_columns(track):
-    g = fill_gaps(track(50, u=1.0, v=0.0), max_gap_s=10)
+    g = fill_gaps(track(50, u=1.0, v=0.0), max_gap_s=10)[0]
     out = velocity(g, shore_normal_deg=90.0, velocity_error_std_ms={"easting": 0.05, "northing": 0.08})
     # onshore = east: the eastward current is wholly cross-shore, onshore
     np.testing.assert_allclose(out["u_cross"].iloc[1:-1], 1.0, atol=1e-9)
@@ -76,7 +76,7 @@ def test_local_frame_and_noise_report_columns(track):
 
 
 def test_bad_input(track):
-    g = fill_gaps(track(50), max_gap_s=10)
+    g = fill_gaps(track(50), max_gap_s=10)[0]
     with pytest.raises(SchemaError, match="segment"):
         velocity(g.drop(columns=["segment"]))
     with pytest.raises(SchemaError, match="not sorted"):

@@ -281,7 +281,7 @@ def run(ctx, inputs, output, figure, local_frame, progress, config, overwrite):
             meta.history[-1]["inputs"] = [pending.result()]
             p = out / STAGE_FILES[s]
             pending = pool.submit(_write, df, p, meta, [])
-            frames[s], reports[s] = df, df.attrs.get("report", {})
+            frames[s], reports[s] = df, meta.extra.get(s, {})
             log.info("%s", format_stage_report(s, reports[s]))
             bar.step(s)
         summary = {

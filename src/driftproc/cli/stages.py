@@ -55,7 +55,7 @@ def _run_stage(stage, input, output, overwrite, params, requires):
         log.warning("%s has not been through `driftproc surfing`; surfing events are not rejected", input)
     out, new_meta = apply_stage(stage, df, meta, params, inputs=[input], where=str(input))
     write_stage(out, output, meta=new_meta, overwrite=overwrite, inputs=[input])
-    return out.attrs.get("report", {})
+    return new_meta.extra.get(stage, {})
 
 
 def _echo_report(stage, rep, output, as_json):

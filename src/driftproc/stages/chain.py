@@ -236,8 +236,11 @@ def apply_stage(
     # on every operation, which costs seconds on a 1e6-row table
     src = df.copy(deep=False)
     src.attrs = {}
-    out = _func(stage)(src, **kw)
-    report = out.attrs.get("report", {})
+    res = _func(stage)(src, **kw)
+    if isinstance(res, tuple):  # stages moving to (frame, report)
+        out, report = res
+    else:
+        out, report = res, res.attrs.get("report", {})
     base = meta if meta is not None else StageMeta(stage="table")
     new = StageMeta(
         stage=stage,
@@ -303,5 +306,5 @@ def process(
         df, m = apply_stage(s, df, m, p)
         result[s] = df
         result["meta"][s] = m
-        result["reports"][s] = df.attrs.get("report", {})
+        result["reports"][s] = m.extra.get(s, {})
     return result

@@ -394,7 +394,7 @@ def fill_gaps(
     max_gap_s: float = 10.0,
     method: str = "linear",
     interval_s: float | None = None,
-) -> pd.DataFrame:
+) -> tuple[pd.DataFrame, dict]:
     """Put each drifter on a regular time grid, fill short gaps, split at long ones.
 
     Parameters
@@ -415,11 +415,15 @@ def fill_gaps(
 
     Returns
     -------
-    DataFrame
+    frame : DataFrame
         A new table, one row per grid slot inside a segment, sorted by
         (drifter, time), with the input columns plus ``segment`` (int32, from 0
         per drifter) and ``interpolated`` (bool).  Rejected fixes and the slots
-        of long gaps are absent.  ``attrs["report"]`` holds counts per drifter.
+        of long gaps are absent.
+    report : dict
+        ``max_gap_s``, ``method``, ``rows_out``, ``interpolated`` and, per drifter
+        (``drifters``), fixes, usable, interval_s, segments, samples, filled,
+        gaps_filled, gaps_split, longest_gap_s (s), off_grid_dropped, max_time_offset_s (s).
 
     Raises
     ------
@@ -433,7 +437,7 @@ def fill_gaps(
     >>> t = pd.to_datetime([0, 1, 3, 20, 21], unit="s", utc=True)
     >>> df = pd.DataFrame({"drifter": "D1", "time": t, "easting": [0.0, 1, 3, 20, 21],
     ...                    "northing": 0.0})
-    >>> out = fill_gaps(df, max_gap_s=10)
+    >>> out, report = fill_gaps(df, max_gap_s=10)
     >>> out[["easting", "segment", "interpolated"]].to_numpy().tolist()
     [[0.0, 0, False], [1.0, 0, False], [2.0, 0, True], [3.0, 0, False], [20.0, 1, False], [21.0, 1, False]]
     """
@@ -490,20 +494,27 @@ def fill_gaps(
         starts, ends = split_runs(k, max_missing=max_missing)
         lengths = ends - starts + 1
         first_out = np.r_[0, np.cumsum(lengths)[:-1]]
-        k_out = np.arange(lengths.sum()) + np.repeat(starts - first_out, lengths)
+        shift = starts - first_out  # output row of slot s in segment i: s - shift[i]
+        k_out = np.arange(lengths.sum()) + np.repeat(shift, lengths)
         seg = np.repeat(np.arange(starts.size, dtype=np.int32), lengths)
-        j = np.searchsorted(k, k_out)
-        j = np.minimum(j, k.size - 1)
-        real = k[j] == k_out
-        src = np.where(real, rows[j], -1)
-        time_out = np.where(real, t_ns[rows[j]], tt[0] + k_out * dt_ns)
+        holes = np.diff(k) - 1
+        # output row of every fix: its segment (the breaks split_runs made) gives the shift
+        seg_of_fix = np.zeros(k.size, np.int64)
+        np.cumsum(holes > max_missing, out=seg_of_fix[1:])
+        at = k - shift[seg_of_fix]
+        real = np.zeros(k_out.size, bool)
+        real[at] = True
+        src = np.full(k_out.size, -1, np.int64)
+        src[at] = rows
+        time_out = tt[0] + k_out * dt_ns
+        time_out[at] = tt
         if pos_cols:
             vals = all_pos[rows]
-            filled = vals[j]  # real fixes are copied bit for bit (the others are overwritten)
-            if not real.all():  # interpolate only the missing slots
+            filled = np.empty((k_out.size, vals.shape[1]))
+            filled[at] = vals  # real fixes are copied bit for bit
+            if at.size < k_out.size:  # interpolate only the missing slots
                 filled[~real] = interpolate_slots(k, vals, k_out[~real], method=method, starts=starts, ends=ends)
             pos_parts.append(filled)
-        holes = np.diff(k) - 1
         rec.update(
             dropped=False,
             interval_s=dt_s,
@@ -561,13 +572,13 @@ def fill_gaps(
     data["segment"] = seg.astype(np.int32)
     data["interpolated"] = interp
     cols = [c for c in df.columns if c not in ("segment", "interpolated")] + ["segment", "interpolated"]
-    out = pd.DataFrame({c: data[c] for c in cols})
-    if "rejected" in out.columns:
-        out["rejected"] = False
+    if "rejected" in data:
+        data["rejected"] = np.zeros(len(src), bool)
+    # the arrays are new: no copy into consolidated blocks (0.13 s per 1e6 x 13 columns)
+    out = pd.DataFrame({c: data[c] for c in cols}, copy=False)
     report["rows_out"] = int(len(out))
     report["interpolated"] = int(interp.sum())
-    out.attrs["report"] = report
-    return out
+    return out, report
 
 
 def _owner_rows(src: np.ndarray) -> np.ndarray:
