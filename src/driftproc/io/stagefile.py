@@ -34,16 +34,17 @@ import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
 
 from driftproc import __version__
 from driftproc.errors import OutputError, StageError
 from driftproc.schema import STAGES, units_for
+
+if TYPE_CHECKING:  # pandas and pyarrow are imported where a table is read or written (0.6 s of start-up
+    import pandas as pd  # that atomic_write, provenance_record and the metadata classes do not need)
+    import pyarrow as pa
 
 __all__ = [
     "METADATA_KEY",
@@ -154,7 +155,7 @@ def jsonable(v: Any) -> Any:
         return bool(v)
     if isinstance(v, (Path,)):
         return str(v)
-    if isinstance(v, (pd.Timestamp, _dt.datetime, _dt.date)):
+    if isinstance(v, (_dt.datetime, _dt.date)):  # pandas.Timestamp is a datetime
         return v.isoformat()
     if isinstance(v, np.ndarray):
         return jsonable(v.tolist())
@@ -268,6 +269,8 @@ def _silent_unlink(p):
 
 
 def _arrow_table(df: pd.DataFrame) -> pa.Table:
+    import pyarrow as pa
+
     table = pa.Table.from_pandas(df, preserve_index=False)
     # dictionary-encode string id columns (small files, fast group-bys)
     cols = []
@@ -297,6 +300,9 @@ def write_stage(
     ``byte_stream_split`` + zstd (measured: 0.27 s and 37 MB per 1e6 x 10
     against 0.57 s and 46 MB for plain zstd).
     """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     path = check_output_path(path, overwrite, inputs)
     cols = dict(units_for(df.columns))
     cols.update(meta.columns or {})
@@ -323,6 +329,9 @@ def write_stage(
 
 def read_meta(path: str | os.PathLike) -> StageMeta:
     """Read only the provenance payload of a stage file."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     path = Path(path)
     try:
         schema = pq.read_schema(path)
@@ -372,6 +381,10 @@ def read_stage(
         Not a driftproc file, ``requires`` is not in its history, or it is past
         ``before``; the message says which file to use instead.
     """
+    import pandas as pd
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     meta = read_meta(path)
     if before is not None and before in STAGES:
         order = list(STAGES)
