@@ -60,6 +60,19 @@ __all__ = [
     "jsonable",
 ]
 
+def __getattr__(name: str):
+    """``stagefile.pa`` / ``stagefile.pq``: pyarrow, imported on first use (tests patch ``pq``)."""
+    if name == "pa":
+        import pyarrow
+
+        return pyarrow
+    if name == "pq":
+        import pyarrow.parquet
+
+        return pyarrow.parquet
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 METADATA_KEY = b"driftproc"
 SCHEMA_VERSION = "1.0"
 
