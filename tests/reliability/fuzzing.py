@@ -77,13 +77,34 @@ def seeds(kind: str) -> list[bytes]:
                 out.append(_head(ext / name))
     if kind == "detect":
         out += _BUILTIN["nmea"] + _BUILTIN["csv"] + _BUILTIN["gpx"]
-    if not out:  # ubx without external data: a NAV-PVT built by pyubx2
-        from pyubx2 import UBXMessage
-
-        out.append(UBXMessage("NAV", "NAV-PVT", 0, iTOW=1000, year=2024, month=3, day=1, hour=0, min=0,
-                              second=1, validDate=1, validTime=1, fixType=3, gnssFixOk=1, numSV=9,
-                              lon=1157500000, lat=-319500000, hMSL=10000, hAcc=1500).serialize() * 3)
+    if not out:  # ubx without external data: three NAV-PVT messages
+        out.append(_nav_pvt() * 3)
     return out
+
+
+def _nav_pvt() -> bytes:
+    """One UBX NAV-PVT message (0x01 0x07, 92-byte payload) packed by hand.
+
+    Built with struct rather than pyubx2.UBXMessage: pyubx2 1.4 scales lat/lon itself
+    (degrees in, 1e-7 deg on the wire) where earlier versions took raw integers, so a seed
+    built through it depends on the installed version.
+    """
+    import struct
+
+    payload = struct.pack(
+        "<IHBBBBBBIiBBBBiiiiIIiiiiiIIH6xihH",
+        1000, 2024, 3, 1, 0, 0, 1, 0x07, 50, 0,  # iTOW ms, date, time, valid, tAcc ns, nano
+        3, 0x01, 0, 9,  # fixType 3D, gnssFixOK, flags2, numSV
+        1157500000, -319500000, 10000, 10000, 1500, 2500,  # lon, lat (1e-7 deg), height, hMSL, hAcc, vAcc (mm)
+        100, -50, 0, 112, 0, 300, 100000,  # velN, velE, velD, gSpeed (mm/s), headMot, sAcc, headAcc
+        150, 0, 0, 0,  # pDOP, (reserved), headVeh, magDec, magAcc
+    )
+    body = bytes([0x01, 0x07]) + struct.pack("<H", len(payload)) + payload
+    ck_a = ck_b = 0
+    for byte in body:  # the 8-bit Fletcher checksum of the UBX protocol
+        ck_a = (ck_a + byte) & 0xFF
+        ck_b = (ck_b + ck_a) & 0xFF
+    return b"\xb5\x62" + body + bytes([ck_a, ck_b])
 
 
 def mutate(seed: bytes, ops: list[tuple[int, int, int, bytes]]) -> bytes:

@@ -23,6 +23,23 @@ def regenerated(tmp_path_factory):
     return out
 
 
+def _assert_tables_match(new, old, rel):
+    """Equal schema, metadata and non-float columns; float columns to a few ulp.
+
+    Parquet bytes carry the pyarrow version, and the truth's floats (trigonometry, cumulative
+    sums) can differ in the last bit between numpy/libm builds: measured 1.7e-16 m/s and
+    1.4e-14 m on a fresh install against the committed files.  The logs themselves (text,
+    quantised to 0.0001') must match byte for byte.
+    """
+    assert new.schema.equals(old.schema, check_metadata=True), rel
+    for name in new.column_names:
+        a, b = new[name].to_numpy(), old[name].to_numpy()
+        if a.dtype.kind == "f":
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9, equal_nan=True, err_msg=f"{rel}:{name}")
+        else:
+            assert new[name].equals(old[name]), f"{rel}:{name}"
+
+
 def test_sample_regenerates_byte_identical(regenerated, sample_data):
     files = sorted(p.relative_to(regenerated) for p in regenerated.rglob("*") if p.is_file())
     assert len(files) == 14
@@ -30,8 +47,7 @@ def test_sample_regenerates_byte_identical(regenerated, sample_data):
         new, old = regenerated / rel, sample_data / rel
         assert old.exists(), f"{rel} is not committed"
         if rel.suffix == ".parquet":
-            # parquet bytes carry the pyarrow version; the table and its metadata must match
-            assert pq.read_table(new).equals(pq.read_table(old), check_metadata=True), rel
+            _assert_tables_match(pq.read_table(new), pq.read_table(old), rel)
         else:
             assert new.read_bytes() == old.read_bytes(), rel
 

@@ -99,9 +99,17 @@ def _sha(p: Path) -> str:
 
 
 def _readme(out: Path, written: list[Path], metas: dict, seed: int) -> str:
+    import pyarrow.parquet as pq
+
     rows = []
     for p in sorted(written, key=lambda q: str(q.relative_to(out))):
-        rows.append(f"| `{p.relative_to(out)}` | {p.stat().st_size:,} | `{_sha(p)}` |")
+        if p.suffix == ".parquet":
+            # a Parquet file's bytes depend on the pyarrow build that wrote it (its size and hash
+            # differ across versions although the table is equal): list its shape instead
+            md = pq.read_metadata(p)
+            rows.append(f"| `{p.relative_to(out)}` | Parquet table, {md.num_rows:,} rows x {md.num_columns} columns | - |")
+        else:
+            rows.append(f"| `{p.relative_to(out)}` | {p.stat().st_size:,} | `{_sha(p)}` |")
     dep_lines = []
     for name in ("citybeach", "citybeach_b"):
         m = metas[name]
