@@ -37,7 +37,6 @@ import json
 import logging
 import os
 import sys
-import threading
 import time
 import traceback
 from dataclasses import asdict, dataclass, field
@@ -52,11 +51,12 @@ __all__ = [
     "DeploymentResult",
     "BatchReport",
     "find_deployments",
+    "scan_deployments",
+    "merge_configs",
     "deployment_inputs",
     "output_names",
     "config_hash",
     "up_to_date",
-    "run_deployment",
     "process_deployment",
     "run_batch",
     "format_table",
@@ -66,44 +66,78 @@ log = logging.getLogger(__name__)
 
 #: the per-deployment record written into each output folder
 BATCH_RECORD = ".batch.json"
-#: file suffixes that are never logs (besides those expand_inputs skips)
-_NOT_LOGS = (".md", ".txt", ".json", ".toml", ".parquet", ".png", ".pdf", ".nc", ".yaml", ".yml")
 
 
 # ----------------------------------------------------------------------------- discovery
 def _is_log(p: Path) -> bool:
-    return p.is_file() and not p.name.startswith(".") and p.suffix.lower() not in _NOT_LOGS
+    """A file that may be a log: regular, not hidden, not empty, not a known non-log suffix or name."""
+    from driftproc.stages.ingest import is_log_candidate
+
+    try:
+        return is_log_candidate(p) and p.stat().st_size > 0
+    except OSError:
+        return False
+
+
+def scan_deployments(root: str | os.PathLike, *, exclude: Iterable[str | os.PathLike] = ()
+                     ) -> tuple[list[Path], list[Path]]:
+    """Deployment folders under ``root``, and the leaf folders that hold no log.
+
+    A deployment folder directly holds at least one log file: a regular,
+    non-hidden, non-empty file that ingest would read (not a note, config,
+    sheet or driftproc output; see :func:`driftproc.stages.ingest.expand_inputs`).
+    ``root`` itself is a deployment only when no folder below it is: a stray
+    file at the top of a season's tree (``done``, a zip) does not make the
+    whole tree one deployment.  Hidden folders and the ``exclude`` trees (an
+    output root inside ``root``) are not searched.  Leaf folders (no
+    sub-folder) without a log are returned second, to be reported.
+
+    Raises
+    ------
+    InputError
+        ``root`` is not a folder.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise InputError(f"{root}: not a folder")
+    excl = {Path(e).resolve() for e in exclude}
+    found, empty = [], []
+    root_has_logs = False
+    for dirpath, dirnames, filenames in os.walk(root):
+        d = Path(dirpath)
+        if d.resolve() in excl:
+            dirnames[:] = []
+            continue
+        dirnames[:] = sorted(n for n in dirnames if not n.startswith(".")
+                             and (d / n).resolve() not in excl)
+        has_logs = any(_is_log(d / f) for f in filenames)
+        if d == root:
+            root_has_logs = has_logs
+        elif has_logs:
+            found.append(d)
+        elif not dirnames:
+            empty.append(d)
+    if root_has_logs:
+        if found:
+            log.warning("%s: files at the top of the tree are not processed (the deployments are its folders)",
+                        root)
+        else:
+            found.append(root)
+    return sorted(found), sorted(empty)
 
 
 def find_deployments(root: str | os.PathLike, *, exclude: Iterable[str | os.PathLike] = ()) -> list[Path]:
-    """Deployment folders under ``root`` (``root`` itself included), sorted.
-
-    A deployment folder directly holds at least one log file: a regular,
-    non-hidden file whose suffix is not one of ``.md .txt .json .toml .parquet
-    .png .pdf .nc .yaml .yml``.  Hidden folders and the ``exclude`` trees
-    (e.g. an output root inside ``root``) are not searched.
+    """Deployment folders under ``root`` (see :func:`scan_deployments`), sorted.
 
     Raises
     ------
     InputError
         ``root`` is not a folder, or holds no deployment folder.
     """
-    root = Path(root)
-    if not root.is_dir():
-        raise InputError(f"{root}: not a folder")
-    excl = {Path(e).resolve() for e in exclude}
-    found = []
-    for dirpath, dirnames, filenames in os.walk(root):
-        d = Path(dirpath)
-        if d.resolve() in excl:
-            dirnames[:] = []
-            continue
-        dirnames[:] = sorted(n for n in dirnames if not n.startswith("."))
-        if any(_is_log(d / f) for f in filenames):
-            found.append(d)
+    found, _ = scan_deployments(root, exclude=exclude)
     if not found:
         raise InputError(f"{root}: no deployment folder (a folder holding log files) found")
-    return sorted(found)
+    return found
 
 
 def deployment_inputs(folder: str | os.PathLike) -> list[Path]:
@@ -113,14 +147,13 @@ def deployment_inputs(folder: str | os.PathLike) -> list[Path]:
     return expand_inputs([folder])
 
 
-def output_names(figure: bool = True) -> list[str]:
-    """The files ``driftproc run`` writes into its output folder."""
-    from driftproc.stages.chain import STAGE_FILES
+def output_names(figure: bool = True, keep_stages: bool = False) -> list[str]:
+    """The files a run writes into a deployment's output folder (:func:`driftproc.pipeline.output_names`)."""
+    from driftproc.pipeline import output_names as names
 
-    return [*STAGE_FILES.values(), "summary.txt", "summary.json"] + (["trajectory.png"] if figure else [])
+    return names(figure, keep_stages)
 
 
-# ----------------------------------------------------------------------------- config
 def _canonical(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str)
 
@@ -138,14 +171,17 @@ def config_hash(config: dict | None, options: dict | None = None) -> str:
     return hashlib.sha256(_canonical(payload).encode()).hexdigest()
 
 
-def _run_options(config: dict, figure: bool | None, local_frame: bool | None) -> dict:
-    """``figure`` / ``local_frame`` as ``driftproc run`` resolves them (flag, then [run], then on)."""
+def _run_options(config: dict, figure: bool | None, local_frame: bool | None,
+                 keep_stages: bool | None = None) -> dict:
+    """``figure`` / ``local_frame`` / ``keep_stages`` as ``driftproc run`` resolves them (flag, then [run])."""
     table = config.get("run", {})
     table = table if isinstance(table, dict) else {}
-    return {
-        "figure": bool(table.get("figure", True)) if figure is None else bool(figure),
-        "local_frame": bool(table.get("local_frame", True)) if local_frame is None else bool(local_frame),
-    }
+
+    def pick(flag, key, default):
+        return bool(table.get(key, default)) if flag is None else bool(flag)
+
+    return {"figure": pick(figure, "figure", True), "local_frame": pick(local_frame, "local_frame", True),
+            "keep_stages": pick(keep_stages, "keep_stages", False)}
 
 
 # ----------------------------------------------------------------------------- results
@@ -224,183 +260,6 @@ def format_table(results: Iterable[DeploymentResult]) -> str:
     return "\n".join(lines)
 
 
-# ----------------------------------------------------------------------------- one deployment
-#: the files `driftproc run` writes, in the order it writes them, and the step that writes each
-_WRITE_ORDER = (("ingest.parquet", "ingest"), ("gaps.parquet", "gaps"), ("surfing.parquet", "surfing"),
-                ("filtered.parquet", "filter"), ("velocity.parquet", "velocity"), ("summary.txt", "summary"),
-                ("trajectory.png", "figure"), ("summary.json", "summary"))
-
-
-class RunFailed(DriftprocError):
-    """``driftproc run`` failed on a deployment; ``stage`` and ``file`` say where."""
-
-    def __init__(self, message: str, stage: str, file: str | None):
-        super().__init__(message)
-        self.stage, self.file = stage, file
-
-
-_tls = threading.local()
-_proxy_lock = threading.Lock()
-
-
-class _ThreadStdout:
-    """``sys.stdout`` stand-in that sends a thread's writes to that thread's buffer, if it set one.
-
-    ``contextlib.redirect_stdout`` swaps a process-wide object: two deployments running on
-    two threads of one worker (``processes=False``) would restore each other's stream.
-    """
-
-    def __init__(self, orig):
-        self._orig = orig
-
-    def _target(self):
-        return getattr(_tls, "buf", None) or self._orig
-
-    def write(self, s):
-        return self._target().write(s)
-
-    def flush(self):
-        return self._target().flush()
-
-    def isatty(self):
-        return False if getattr(_tls, "buf", None) is not None else self._orig.isatty()
-
-    def __getattr__(self, name):
-        return getattr(self._orig, name)
-
-
-@contextlib.contextmanager
-def _capture_stdout():
-    import io
-
-    with _proxy_lock:
-        if not isinstance(sys.stdout, _ThreadStdout):
-            sys.stdout = _ThreadStdout(sys.stdout)
-    buf = io.StringIO()
-    _tls.buf = buf
-    try:
-        yield buf
-    finally:
-        _tls.buf = None
-
-
-def _failed_step(out: Path, t0_ns: int, figure: bool) -> tuple[str, str]:
-    """The first output the interrupted run did not (re)write: its step and path."""
-    for name, step in _WRITE_ORDER:
-        if name == "trajectory.png" and not figure:
-            continue
-        p = out / name
-        try:
-            if p.stat().st_mtime_ns >= t0_ns:
-                continue
-        except FileNotFoundError:
-            pass
-        return step, str(p)
-    return "summary", str(out / "summary.json")
-
-
-def run_deployment(
-    inputs,
-    outdir: str | os.PathLike,
-    config: str | os.PathLike | None = None,
-    overwrite: bool = False,
-    *,
-    figure: bool | None = None,
-    local_frame: bool | None = None,
-) -> dict:
-    """Write exactly what ``driftproc run INPUTS -o OUTDIR [--config F] [--overwrite]`` writes.
-
-    The chain of ``driftproc run`` lives inside its click command
-    (:func:`driftproc.cli.run.run`), so this calls that command object itself
-    (``main(..., standalone_mode=False)``, its stdout captured per thread): whatever the run
-    command does (atomic stage files, background writes, its resume marker),
-    batch does too.
-
-    Parameters
-    ----------
-    inputs : sequence of path
-        Log files or folders (as given to ``driftproc run``).
-    outdir : path
-        Output folder.
-    config : path, optional
-        TOML config file (``--config``).
-    overwrite : bool
-        ``--overwrite``.
-    figure, local_frame : bool, optional
-        ``--figure/--no-figure``, ``--local/--utm``; default from ``[run]``,
-        else on.
-
-    Returns
-    -------
-    dict
-        ``summary`` (summary.json), ``report`` (the text run printed),
-        ``unreadable`` ([(file, message)]: run exits 1 for these),
-        ``drifters``, ``fixes``.
-
-    Raises
-    ------
-    RunFailed
-        With ``stage`` (``config``, ``outputs``, ``ingest``, ``gaps``,
-        ``surfing``, ``filter``, ``velocity``, ``figure``, ``summary``),
-        ``file`` and the run's one-line error message.
-    """
-    import click
-
-    from driftproc.cli.run import INCOMPLETE_MARKER
-    from driftproc.cli.run import run as run_command
-
-    out = Path(outdir)
-    args = [str(i) for i in inputs] + ["-o", str(out), "--no-progress"]
-    if config is not None:
-        args += ["--config", str(config)]
-    if overwrite:
-        args.append("--overwrite")
-    if figure is not None:
-        args.append("--figure" if figure else "--no-figure")
-    if local_frame is not None:
-        args.append("--local" if local_frame else "--utm")
-    want_figure = figure
-    if want_figure is None:
-        from driftproc.config import load_config
-
-        table = (load_config(config) if config is not None else {}).get("run", {})
-        want_figure = bool(table.get("figure", True)) if isinstance(table, dict) else True
-    t0 = time.time_ns() - 1
-    try:
-        with _capture_stdout() as buf:
-            code = run_command.main(args=args, prog_name="driftproc run", standalone_mode=False)
-    except click.UsageError as e:  # bad config or option: exit 2 for the command
-        raise RunFailed(e.format_message(), "config", str(config) if config else None) from None
-    except click.ClickException as e:  # the command's one-line error (DriftprocError, ValueError)
-        marker = out / INCOMPLETE_MARKER
-        started = marker.exists() and marker.stat().st_mtime_ns >= t0
-        written = any((out / n).exists() and (out / n).stat().st_mtime_ns >= t0 for n, _ in _WRITE_ORDER)
-        if not started and not written:
-            raise RunFailed(e.format_message(), "outputs", str(out)) from None
-        step, file = _failed_step(out, t0, want_figure)
-        if step == "ingest":  # the logs could not be read: name them, not the output
-            file = ", ".join(str(i) for i in inputs)
-        raise RunFailed(e.format_message(), step, file) from None
-    try:
-        with open(out / "summary.json", encoding="utf-8") as f:
-            summary = json.load(f)
-    except (OSError, ValueError) as e:
-        raise RunFailed(f"{out / 'summary.json'}: run finished but its summary is unreadable: {e}",
-                        "summary", str(out / "summary.json")) from None
-    unreadable = [(u["file"], u["error"]) for u in summary.get("unreadable", [])]
-    if code not in (None, 0) and not unreadable:
-        raise RunFailed(f"driftproc run exited with status {code}", "summary", str(out))
-    drifters = summary.get("drifters", {})
-    return {
-        "summary": summary,
-        "report": buf.getvalue(),
-        "unreadable": unreadable,
-        "drifters": len(drifters),
-        "fixes": int(sum(int(d.get("fixes", 0)) for d in drifters.values())),
-        "outputs": [str(out / n) for n in output_names(want_figure)],
-    }
-
-
 # ----------------------------------------------------------------------------- up-to-date rule
 def _read_record(outdir: Path) -> dict | None:
     p = outdir / BATCH_RECORD
@@ -427,13 +286,14 @@ def up_to_date(
     chash: str,
     *,
     figure: bool = True,
-    config_path: str | os.PathLike | None = None,
+    keep_stages: bool = False,
+    config_paths: Iterable[str | os.PathLike] = (),
 ) -> tuple[bool, str]:
     """Whether a deployment can be skipped, and why (or why not).
 
     True when ``outdir/.batch.json`` says ``ok`` with configuration hash
     ``chash`` and the same input file names, and every output exists and is
-    newer (modification time) than every input file and the config file.
+    newer (modification time) than every input file and config file.
     """
     outdir = Path(outdir)
     rec = _read_record(outdir)
@@ -449,10 +309,8 @@ def up_to_date(
         return False, str(e)
     if sorted(rec.get("inputs", [])) != sorted(p.name for p in files):
         return False, "input files changed"
-    newest = max(p.stat().st_mtime_ns for p in files)
-    if config_path is not None:
-        newest = max(newest, Path(config_path).stat().st_mtime_ns)
-    for n in output_names(figure):
+    newest = max([p.stat().st_mtime_ns for p in files] + [Path(c).stat().st_mtime_ns for c in config_paths])
+    for n in output_names(figure, keep_stages):
         p = outdir / n
         try:
             m = p.stat().st_mtime_ns
@@ -476,12 +334,17 @@ def _worker_name() -> str | None:
 def process_deployment(spec: dict) -> DeploymentResult:
     """Process one deployment (the Dask task); never raises for a bad deployment.
 
-    ``spec`` keys: ``name``, ``input_dir``, ``output_dir``, ``config_path``,
-    ``config_hash``, ``overwrite``, ``figure``, ``local_frame`` (the flags as
-    given, None = the run default), ``want_figure`` (resolved).  The folder's ``.batch.json`` is set to ``running`` first
-    and to ``ok``/``failed`` at the end, so an interrupted batch reprocesses the
-    deployment.
+    ``spec`` keys: ``name``, ``input_dir``, ``output_dir``, ``config`` (the
+    parsed config for this deployment: the batch config with the folder's
+    ``driftproc.toml`` over it), ``config_source`` (its name in messages),
+    ``config_hash``, ``overwrite`` and the resolved ``figure``,
+    ``local_frame``, ``keep_stages``.  The folder's ``.batch.json`` is set to
+    ``running`` first and to ``ok``/``failed`` at the end, so an interrupted
+    batch reprocesses the deployment.
     """
+    from driftproc.errors import RunFailed
+    from driftproc.pipeline import run_deployment
+
     name = spec["name"]
     ind, outd = Path(spec["input_dir"]), Path(spec["output_dir"])
     t0 = time.perf_counter()
@@ -492,9 +355,10 @@ def process_deployment(spec: dict) -> DeploymentResult:
     except DriftprocError as e:
         res.stage, res.file, res.message = "ingest", str(ind), str(e)
         return res
+    names = output_names(spec["figure"], spec["keep_stages"])
     rec = {"status": "running", "deployment": name, "input_dir": str(ind),
            "inputs": sorted(p.name for p in files), "config_hash": spec["config_hash"],
-           "config": spec.get("config_path"), "driftproc_version": __version__}
+           "config": spec.get("config_source"), "driftproc_version": __version__}
     prior = _read_record(outd)
     owned = False  # True once this task has written its record into outd
     # batch owns a folder it wrote a record into: its outputs are replaced without --overwrite
@@ -503,13 +367,14 @@ def process_deployment(spec: dict) -> DeploymentResult:
         if not overwrite:  # refuse someone else's outputs before writing the record
             from driftproc.io.stagefile import check_output_path
 
-            for n in output_names(spec["want_figure"]):
+            for n in names:
                 check_output_path(outd / n, False)
         outd.mkdir(parents=True, exist_ok=True)
         _write_record(outd, rec)
         owned = True
-        out = run_deployment([ind], outd, spec.get("config_path"), overwrite, figure=spec["figure"],
-                             local_frame=spec["local_frame"])
+        out = run_deployment([ind], outd, config=spec["config"], config_source=spec.get("config_source"),
+                             overwrite=overwrite, figure=spec["figure"], local_frame=spec["local_frame"],
+                             keep_stages=spec["keep_stages"])
     except RunFailed as e:
         res.stage, res.file, res.message = e.stage, e.file, str(e)
     except (DriftprocError, ValueError) as e:
@@ -521,18 +386,18 @@ def process_deployment(spec: dict) -> DeploymentResult:
         log.error("%s: %s", name, traceback.format_exc())
         rec["traceback"] = traceback.format_exc()
     else:
-        res.drifters, res.fixes = out["drifters"], out["fixes"]
-        if out["unreadable"]:  # driftproc run exits 1: some logs unreadable
+        res.drifters, res.fixes = out.drifters, out.fixes
+        if out.unreadable:  # driftproc run exits 1: some logs unreadable
             res.stage = "ingest"
-            res.file = "; ".join(f for f, _ in out["unreadable"])
-            res.message = f"{len(out['unreadable'])} input file(s) could not be read: " + "; ".join(
-                m for _, m in out["unreadable"])
+            res.file = "; ".join(f for f, _ in out.unreadable)
+            res.message = f"{len(out.unreadable)} input file(s) could not be read: " + "; ".join(
+                m for _, m in out.unreadable)
         else:
-            res.status, res.message = "ok", f"{len(out['outputs'])} files"
+            res.status, res.message = "ok", f"{len(out.outputs)} files"
     res.seconds = time.perf_counter() - t0
     rec.update(status=res.status, stage=res.stage, file=res.file, message=res.message,
                drifters=res.drifters, fixes=res.fixes, seconds=round(res.seconds, 3),
-               outputs=output_names(spec["want_figure"]) if res.status == "ok" else [],
+               outputs=names if res.status == "ok" else [],
                finished=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
     if owned:
         try:
@@ -544,8 +409,37 @@ def process_deployment(spec: dict) -> DeploymentResult:
 
 
 # ----------------------------------------------------------------------------- the batch
-def _plan(root: Path, outroot: Path, config: dict, config_path, overwrite, figure, local_frame):
-    """The deployments to process (task specs) and the up-to-date ones (results)."""
+#: a deployment folder's own config, laid over the batch config for that deployment
+LOCAL_CONFIG = "driftproc.toml"
+
+
+def merge_configs(base: dict, local: dict) -> dict:
+    """``base`` with ``local`` laid over it, table by table (a key of ``local`` wins).
+
+    >>> merge_configs({"filter": {"cutoff_hz": 0.05, "order": 5}}, {"filter": {"cutoff_hz": 0.04}})
+    {'filter': {'cutoff_hz': 0.04, 'order': 5}}
+    """
+    out = dict(base)
+    for k, v in local.items():
+        out[k] = merge_configs(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _deployment_config(folder: Path, config: dict, config_path) -> tuple[dict, list[str], str | None]:
+    """The config for one deployment, the config files it comes from, and its name in messages."""
+    from driftproc.config import load_config
+
+    paths = [str(config_path)] if config_path else []
+    local = folder / LOCAL_CONFIG
+    if not local.is_file():
+        return config, paths, str(config_path) if config_path else None
+    cfg = merge_configs(config, load_config(local))
+    return cfg, [*paths, str(local)], " + ".join([*paths, str(local)])
+
+
+def _plan(root: Path, outroot: Path, config: dict, config_path, overwrite, figure, local_frame,
+          keep_stages=None):
+    """The deployments to process (task specs), the up-to-date ones and the folders without logs (results)."""
     if outroot.resolve() == root.resolve():
         raise OutputError(f"{outroot}: the output root is the input root; choose another -o folder")
     if outroot.exists() and not outroot.is_dir():
@@ -553,14 +447,19 @@ def _plan(root: Path, outroot: Path, config: dict, config_path, overwrite, figur
     if outroot.is_dir() and any(_is_log(p) for p in outroot.iterdir()):
         raise OutputError(f"{outroot}: the output root holds log files (it is an input folder); "
                           "choose another -o folder")
-    deps = find_deployments(root, exclude=[outroot])
+    deps, empty = scan_deployments(root, exclude=[outroot])
+    if not deps:
+        raise InputError(f"{root}: no deployment folder (a folder holding log files) found")
     try:
         outroot.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise OutputError(f"{outroot}: cannot create folder: {e.strerror or e}") from None
-    opts = _run_options(config, figure, local_frame)
-    chash = config_hash(config, opts)
-    specs, skipped = [], []
+    specs, done = [], []
+    for d in empty:
+        rel = d.relative_to(root).as_posix()
+        log.warning("%s: no log files; not a deployment", d)
+        done.append(DeploymentResult(deployment=rel, status="empty", message="no log files in this folder",
+                                     input_dir=str(d)))
     in_dirs = {d.resolve() for d in deps}
     for d in deps:
         rel = d.relative_to(root)
@@ -568,19 +467,22 @@ def _plan(root: Path, outroot: Path, config: dict, config_path, overwrite, figur
         outd = outroot / rel
         if outd.resolve() in in_dirs or d.resolve().is_relative_to(outd.resolve()):
             raise OutputError(f"{outd}: output folder of {name} is an input folder; choose another -o folder")
+        cfg, cfg_paths, cfg_source = _deployment_config(d, config, config_path)
+        opts = _run_options(cfg, figure, local_frame, keep_stages)
+        chash = config_hash(cfg, opts)
         if not overwrite:
-            ok, why = up_to_date(d, outd, chash, figure=opts["figure"], config_path=config_path)
+            ok, why = up_to_date(d, outd, chash, figure=opts["figure"], keep_stages=opts["keep_stages"],
+                                 config_paths=cfg_paths)
             if ok:
                 rec = _read_record(outd) or {}
-                skipped.append(DeploymentResult(deployment=name, status="skipped", drifters=rec.get("drifters", 0),
-                                                fixes=rec.get("fixes", 0), message=why, input_dir=str(d),
-                                                output_dir=str(outd)))
+                done.append(DeploymentResult(deployment=name, status="skipped", drifters=rec.get("drifters", 0),
+                                             fixes=rec.get("fixes", 0), message=why, input_dir=str(d),
+                                             output_dir=str(outd)))
                 continue
             log.info("%s: %s", name, why)
         specs.append({"name": name, "input_dir": str(d), "output_dir": str(outd), "config_hash": chash,
-                      "config_path": str(config_path) if config_path else None, "overwrite": overwrite,
-                      "figure": figure, "local_frame": local_frame, "want_figure": opts["figure"]})
-    return specs, skipped
+                      "config": cfg, "config_source": cfg_source, "overwrite": overwrite, **opts})
+    return specs, done
 
 
 @contextlib.contextmanager
@@ -615,6 +517,7 @@ def run_batch(
     overwrite: bool = False,
     figure: bool | None = None,
     local_frame: bool | None = None,
+    keep_stages: bool | None = None,
     progress: bool | None = None,
     timeout_s: float = 30.0,
 ) -> BatchReport:
@@ -627,7 +530,9 @@ def run_batch(
     outroot : path
         Outputs go to ``outroot/<deployment's path relative to root>/``.
     config_path : path, optional
-        TOML config, given to each ``driftproc run --config``.
+        TOML config for every deployment; a ``driftproc.toml`` inside a
+        deployment folder is laid over it for that deployment
+        (:func:`merge_configs`).
     scheduler : str, optional
         Address of a running Dask scheduler (``tcp://host:8786``); by default
         an embedded LocalCluster.
@@ -640,8 +545,9 @@ def run_batch(
         LocalCluster workers as processes (default) or threads.
     overwrite : bool
         Reprocess every deployment and replace any existing outputs.
-    figure, local_frame : bool, optional
-        As ``driftproc run --figure/--local``.
+    figure, local_frame, keep_stages : bool, optional
+        As ``driftproc run --figure/--local/--keep-stages`` (default: the
+        ``[run]`` table, else figure and local frame on, stages not kept).
     progress : bool, optional
         tqdm bar on stderr (default: when stderr is a terminal).
     timeout_s : float
@@ -656,7 +562,7 @@ def run_batch(
     t0 = time.perf_counter()
     root, outroot = Path(root), Path(outroot)
     config = load_config(config_path) if config_path is not None else {}
-    specs, skipped = _plan(root, outroot, config, config_path, overwrite, figure, local_frame)
+    specs, skipped = _plan(root, outroot, config, config_path, overwrite, figure, local_frame, keep_stages)
     results = {r.deployment: r for r in skipped}
     if progress is None:
         progress = sys.stderr.isatty()

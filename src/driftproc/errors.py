@@ -19,6 +19,7 @@ one line on stderr and exit status 1; it never prints a traceback for these.
 from __future__ import annotations
 
 __all__ = [
+    "RunFailed",
     "DriftprocError",
     "InputError",
     "ParseError",
@@ -60,3 +61,16 @@ class OutputError(DriftprocError):
 
 class AnalysisError(DriftprocError):
     """An analysis cannot be carried out on the data given."""
+
+
+class RunFailed(DriftprocError):
+    """A run of the chain failed; ``stage`` and ``file`` say where.
+
+    ``stage`` is the step (``config``, ``outputs``, ``ingest``, ``gaps``,
+    ``surfing``, ``filter``, ``velocity``, ``figure``, ``summary``) and
+    ``file`` the file being read or written (None when there is none).
+    """
+
+    def __init__(self, message: str, stage: str, file: str | None = None):
+        super().__init__(message)
+        self.stage, self.file = stage, file

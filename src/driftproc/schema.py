@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from driftproc.stages.registry import STAGES as _STAGE_TABLE
+
 __all__ = [
     "Column",
     "COLUMNS",
@@ -188,14 +190,8 @@ class FixQuality(enum.IntEnum):
 
 FIX_QUALITY_NAMES = {q.value: q.name for q in FixQuality}
 
-#: stage names in pipeline order, with the command that makes each
-STAGES: dict[str, str] = {
-    "ingest": "driftproc ingest",
-    "gaps": "driftproc gaps",
-    "surfing": "driftproc surfing",
-    "filter": "driftproc filter",
-    "velocity": "driftproc velocity",
-}
+#: stage names in pipeline order, with the command that makes each (from the stage table)
+STAGES: dict[str, str] = {_s.name: _s.command for _s in _STAGE_TABLE}
 
 #: numpy dtypes of the numeric columns, used to coerce tables before writing
 NUMPY_DTYPES = {

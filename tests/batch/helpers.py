@@ -27,10 +27,17 @@ def _strip(obj, outdir: str):
     return obj
 
 
-def assert_same_outputs(batch_dir: Path, serial_dir: Path, names=STAGE_FILES) -> None:
-    """Same stage tables (data and provenance apart from times/output paths) and summaries."""
+def assert_same_outputs(batch_dir: Path, serial_dir: Path, names=None) -> None:
+    """Same stage tables (data and provenance apart from times/output paths) and summaries.
+
+    ``names``: the stage files to compare (default: those the serial run wrote, which batch must
+    have written too, and no others).
+    """
     from driftproc.io.stagefile import read_stage
 
+    if names is None:
+        names = [n for n in STAGE_FILES if (serial_dir / n).exists()]
+        assert names == [n for n in STAGE_FILES if (batch_dir / n).exists()]
     for n in names:
         a, ma = read_stage(batch_dir / n)
         b, mb = read_stage(serial_dir / n)

@@ -13,6 +13,7 @@ import os
 import socket
 import subprocess
 import sys
+import shutil
 from pathlib import Path
 
 import pytest
@@ -48,6 +49,46 @@ def test_find_deployments_only_folders_with_logs(tmp_path):
     assert [p.relative_to(tmp_path).as_posix() for p in found] == ["a", "b/c"]
     with pytest.raises(InputError, match="no deployment folder"):
         find_deployments(tmp_path / "truth")
+
+
+def test_a_stray_file_at_the_root_does_not_make_the_root_a_deployment(tmp_path):
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "D1.nmea").write_text("$GPGGA\n")
+    (tmp_path / "done").write_text("")  # an empty marker file: not a log
+    (tmp_path / "notes.zip").write_bytes(b"PK")  # a file at the top of a season's tree
+    assert find_deployments(tmp_path) == [tmp_path / "a"]
+    only = tmp_path / "a"  # a folder of logs given as the root is the one deployment
+    assert find_deployments(only) == [only]
+
+
+def test_folders_without_logs_are_reported_and_a_local_config_overrides(deployments_src, tmp_path):
+    root = tmp_path / "season"
+    shutil.copytree(deployments_src / "citybeach_b", root / "day1")
+    shutil.copytree(deployments_src / "citybeach_b", root / "day2")
+    (root / "day2" / "driftproc.toml").write_text("[filter]\ncutoff_hz = 0.04\n")
+    (root / "empty").mkdir()
+    (root / "notes").mkdir()
+    (root / "notes" / "README.md").write_text("field notes")
+    (root / "done").write_text("")
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[filter]\ncutoff_hz = 0.05\norder = 4\n")
+    r = CliRunner().invoke(cli, ["batch", str(root), "-o", str(tmp_path / "out"), "--workers", "0",
+                                 "--no-figure", "--config", str(cfg)])
+    assert r.exit_code == 0, r.output
+    assert "2 deployment(s): 2 ok, 0 skipped, 0 failed, 2 folder(s) without logs" in r.output
+    assert "empty" in r.output and "notes" in r.output
+    p1 = json.loads((tmp_path / "out" / "day1" / "summary.json").read_text())["parameters"]["filter"]
+    p2 = json.loads((tmp_path / "out" / "day2" / "summary.json").read_text())["parameters"]["filter"]
+    assert (p1["cutoff_hz"], p1["order"]) == (0.05, 4)
+    assert (p2["cutoff_hz"], p2["order"]) == (0.04, 4)  # the folder's own config wins, table by table
+    # the local config is an input of the up-to-date rule
+    r = CliRunner().invoke(cli, ["batch", str(root), "-o", str(tmp_path / "out"), "--workers", "0",
+                                 "--no-figure", "--config", str(cfg)])
+    assert "0 ok, 2 skipped" in r.output, r.output
+    (root / "day2" / "driftproc.toml").write_text("[filter]\ncutoff_hz = 0.03\n")
+    r = CliRunner().invoke(cli, ["batch", str(root), "-o", str(tmp_path / "out"), "--workers", "0",
+                                 "--no-figure", "--config", str(cfg)])
+    assert "1 ok, 1 skipped" in r.output, r.output
 
 
 # ----------------------------------------------------------------------------- equality with serial run
@@ -269,7 +310,8 @@ def test_failure_names_the_stage_that_failed(cluster, deployments, tmp_path):
     _, client = cluster
     cfg = tmp_path / "c.toml"
     cfg.write_text('[filter]\ncutoff_hz = "auto"\n')  # needs a noise report
-    rep = run_batch(deployments, tmp_path / "b", client=client, config_path=cfg, figure=False, progress=False)
+    rep = run_batch(deployments, tmp_path / "b", client=client, config_path=cfg, figure=False,
+                    keep_stages=True, progress=False)
     for r in rep.results:
         assert (r.status, r.stage) == ("failed", "filter"), rep.table()
         assert "noise report" in r.message and r.file.endswith("filtered.parquet")

@@ -21,7 +21,8 @@ FILES = ["ingest.parquet", "gaps.parquet", "surfing.parquet", "filtered.parquet"
 @pytest.fixture(scope="module")
 def ran(sample_data, tmp_path_factory):
     out = tmp_path_factory.mktemp("run") / "citybeach"
-    r = CliRunner().invoke(cli, ["run", str(sample_data / "deployments" / "citybeach"), "-o", str(out)])
+    r = CliRunner().invoke(cli, ["run", str(sample_data / "deployments" / "citybeach"), "-o", str(out),
+                                 "--keep-stages"])
     assert r.exit_code == 0, r.output
     return out, r.output
 
@@ -42,6 +43,58 @@ def test_run_without_config_writes_every_file(ran):
     assert first["u"].isna().all()
     # each stage's input is the previous stage's file, hashed
     assert [Path(r["inputs"][0]["path"]).name for r in meta.history[1:]] == FILES[:4]
+
+
+def test_run_writes_velocity_and_summary_only_by_default(sample_data, tmp_path):
+    out = tmp_path / "o"
+    r = CliRunner().invoke(cli, ["run", str(sample_data / "deployments" / "citybeach_b"), "-o", str(out),
+                                 "--no-figure"])
+    assert r.exit_code == 0, r.output
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json", "summary.txt", "velocity.parquet"]
+    assert "wrote 3 files" in r.output
+    meta = read_stage(out / "velocity.parquet")[1]
+    assert meta.stages == ["ingest", "gaps", "surfing", "filter", "velocity"]  # the whole trail, in memory
+    assert json.loads((out / "summary.json").read_text())["stage_files"] == ["velocity.parquet"]
+
+
+def test_no_usable_fix_exits_1_and_writes_nothing(tmp_path):
+    log = tmp_path / "logs" / "D1.nmea"
+    log.parent.mkdir()
+    # fixes that QC rejects, every one: the receiver says it has no fix (GGA quality 0, RMC void)
+    def nmea(body):
+        ck = 0
+        for c in body.encode():
+            ck ^= c
+        return f"${body}*{ck:02X}\r\n"
+
+    log.write_text("".join(nmea(f"GPGGA,0000{i:02d}.00,3157.0000,S,11545.0000,E,0,03,50.0,5.0,M,-30.0,M,,")
+                           + nmea(f"GPRMC,0000{i:02d}.00,V,3157.0000,S,11545.0000,E,0.0,0.0,010324,,,A")
+                           for i in range(30)))
+    out = tmp_path / "o"
+    r = CliRunner().invoke(cli, ["run", str(log.parent), "-o", str(out)])
+    assert r.exit_code == 1, r.output
+    assert "no usable fix" in r.output and "D1: 30 of 30 fixes rejected (NO_FIX 30" in r.output
+    assert r.output.count("\n") <= 2
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_pipeline_run_deployment_as_a_library(sample_data, tmp_path):
+    from driftproc.errors import RunFailed
+    from driftproc.pipeline import run_deployment
+
+    res = run_deployment([sample_data / "deployments" / "citybeach_b"], tmp_path / "o",
+                         config={"filter": {"cutoff_hz": 0.04}}, figure=False)
+    assert res.drifters == 2 and res.fixes > 0
+    assert [p.name for p in res.outputs] == ["velocity.parquet", "summary.txt", "summary.json"]
+    assert res.summary["parameters"]["filter"]["cutoff_hz"] == 0.04
+    assert {"u", "v"} <= set(res.frames["velocity"].columns)
+    assert res.reports["surfing"]["n_events"] == len(res.summary["surfing_events"])
+    with pytest.raises(RunFailed) as e:  # a bad key: the config step, nothing run
+        run_deployment([sample_data / "deployments" / "citybeach_b"], tmp_path / "p", config={"gaps": {"x": 1}})
+    assert e.value.stage == "config" and "'x'" in str(e.value)
+    with pytest.raises(RunFailed) as e:  # a finished run is refused without overwrite
+        run_deployment([sample_data / "deployments" / "citybeach_b"], tmp_path / "o", figure=False)
+    assert e.value.stage == "outputs" and "--overwrite" in str(e.value)
 
 
 def test_summary_json_per_drifter(ran):
@@ -110,18 +163,19 @@ def test_interrupted_run_leaves_no_partial_file_and_a_rerun_completes(sample_dat
         raise KeyboardInterrupt
 
     monkeypatch.setattr(vel, "velocity", boom)
-    r = CliRunner().invoke(cli, ["run", str(sample_data / "deployments" / "citybeach_b"), "-o", str(out)])
+    args = ["run", str(sample_data / "deployments" / "citybeach_b"), "-o", str(out), "--keep-stages"]
+    r = CliRunner().invoke(cli, args)
     assert r.exit_code != 0
     names = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
     assert names == ["filtered.parquet", "gaps.parquet", "ingest.parquet", "surfing.parquet"]  # no temp files
     assert (out / ".driftproc-run-incomplete").exists()
     monkeypatch.setattr(vel, "velocity", real)
     # the same command again (no --overwrite) replaces the interrupted run's files and completes
-    r = CliRunner().invoke(cli, ["run", str(sample_data / "deployments" / "citybeach_b"), "-o", str(out)])
+    r = CliRunner().invoke(cli, args)
     assert r.exit_code == 0, r.output
     assert sorted(p.name for p in out.iterdir()) == sorted(FILES)  # marker gone
     # a finished run is not replaced without --overwrite
-    r = CliRunner().invoke(cli, ["run", str(sample_data / "deployments" / "citybeach_b"), "-o", str(out)])
+    r = CliRunner().invoke(cli, args)
     assert r.exit_code == 1 and "--overwrite" in r.output
 
 

@@ -33,7 +33,7 @@ import pytest
 from click.testing import CliRunner
 
 from driftproc.cli.main import cli
-from driftproc.cli.run import INCOMPLETE_MARKER
+from driftproc.pipeline import INCOMPLETE_MARKER
 from driftproc.io.stagefile import METADATA_KEY, read_stage
 
 REPO = Path(__file__).resolve().parents[2]
@@ -89,7 +89,7 @@ def big_deployment(tmp_path_factory) -> Path:
 
 
 def _run_cmd(inp: Path, out: Path, *extra: str) -> list[str]:
-    return [str(DRIFTPROC), "run", str(inp), "-o", str(out), "--no-figure", *extra]
+    return [str(DRIFTPROC), "run", str(inp), "-o", str(out), "--no-figure", "--keep-stages", *extra]
 
 
 def _kill_when(inp: Path, out: Path, ready, timeout_s: float = 120.0) -> set[str]:
@@ -180,7 +180,7 @@ def test_two_runs_identical_apart_from_time_stamps(sample_data, tmp_path):
     outs = []
     for k in range(2):
         out = tmp_path / f"run{k}"
-        r = CliRunner().invoke(cli, ["run", str(inp), "-o", str(out)], catch_exceptions=False)
+        r = CliRunner().invoke(cli, ["run", str(inp), "-o", str(out), "--keep-stages"], catch_exceptions=False)
         assert r.exit_code == 0, r.output
         outs.append(out)
     assert_same_run(*outs)
@@ -260,7 +260,7 @@ def test_full_disk_is_one_clear_error_naming_the_file(sample_data, tmp_path, dis
     disk_full_at("filtered.parquet")
     out = tmp_path / "out"
     r = CliRunner().invoke(cli, ["run", str(sample_data / "deployments" / "citybeach_b"), "-o", str(out),
-                                 "--no-figure"])
+                                 "--no-figure", "--keep-stages"])
     assert r.exit_code == 1
     lines = [ln for ln in r.output.splitlines() if ln.startswith("Error")]
     assert lines == [f"Error: {out / 'filtered.parquet'}: cannot write: No space left on device"], r.output

@@ -68,7 +68,7 @@ def _gridded(track, **kw):
 def test_filters_each_segment_on_its_own_and_flags_edges(track):
     g = _gridded(track, n=900, noise_m=1.5, drop=range(400, 430))  # a 30 s gap: two segments
     before = g.copy(deep=True)
-    out = lowpass(g, cutoff_hz=0.05, order=5)
+    out, rep = lowpass(g, cutoff_hz=0.05, order=5)
     pd.testing.assert_frame_equal(g, before)  # input untouched
     for s in (0, 1):
         seg = g[g["segment"] == s]
@@ -78,13 +78,13 @@ def test_filters_each_segment_on_its_own_and_flags_edges(track):
         np.testing.assert_array_equal(out.loc[out["segment"] == s, "easting_raw"].to_numpy(), seg["easting"].to_numpy())
         edge = out.loc[out["segment"] == s, "edge"].to_numpy()
         assert edge[:43].all() and edge[-43:].all() and not edge[43:-43].any()
-    assert out.attrs["report"]["segments_filtered"] == 2
+    assert rep["segments_filtered"] == 2
 
 
 def test_short_segments_are_dropped_and_counted(track):
     g = _gridded(track, n=400, drop=list(range(200, 220)) + list(range(230, 260)))  # 10-sample segment
-    out = lowpass(g, cutoff_hz=0.05)
-    rep = out.attrs["report"]
+    out, rep = lowpass(g, cutoff_hz=0.05)
+    rep = rep
     assert (rep["segments_dropped"], rep["samples_dropped"]) == (1, 10)
     assert sorted(out["segment"].unique()) == [0, 2]
 
@@ -138,12 +138,12 @@ def test_drifters_at_different_rates_are_filtered_at_their_own_rate(track):
     a = track(n=600, drifter="A", dt_s=1.0, noise_m=1.0)
     b = track(n=3000, drifter="B", dt_s=0.2, noise_m=1.0, seed=5)
     g = fill_gaps(pd.concat([a, b], ignore_index=True))
-    out = lowpass(g, cutoff_hz=0.05)
+    out, rep = lowpass(g, cutoff_hz=0.05)
     for d, fs in (("A", 1.0), ("B", 5.0)):
         m = (g["drifter"] == d).to_numpy()
         exp = butter_lowpass(g.loc[m, "easting"].to_numpy(), cutoff_hz=0.05, fs_hz=fs)
         np.testing.assert_allclose(out.loc[m, "easting"].to_numpy(), exp, rtol=0, atol=1e-9)
-    assert set(out.attrs["report"]["settling_time_s"]) == {"1.0", "0.2"}
+    assert set(rep["settling_time_s"]) == {"1.0", "0.2"}
 
 
 def test_jittered_time_stamps_on_the_grid_are_accepted_and_off_grid_refused():

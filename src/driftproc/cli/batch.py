@@ -41,17 +41,22 @@ def _workers_cb(ctx, param, value):
 @click.option("--timeout", "timeout_s", type=click.FloatRange(min=0, min_open=True), default=30.0,
               show_default=True, help="Seconds to wait for the --scheduler connection.")
 @click.option("--figure/--no-figure", default=None, help="Write trajectory.png (default: [run] figure, else yes).")
+@click.option("--keep-stages/--no-keep-stages", default=None,
+              help="Write every stage's table, not only velocity.parquet (default: [run] keep_stages, else no).")
 @click.option("--progress/--no-progress", default=None,
               help="Progress bar on stderr (default: only when stderr is a terminal).")
 @config_opt
 @overwrite_opt
 @click.pass_context
 @handle_errors
-def batch(ctx, root, output, scheduler, workers, timeout_s, figure, progress, config, overwrite):
+def batch(ctx, root, output, scheduler, workers, timeout_s, figure, keep_stages, progress, config, overwrite):
     """Every deployment folder under ROOT through the `driftproc run` chain, on Dask.
 
-    A deployment whose outputs are newer than its logs and the config (same
-    config hash, recorded in OUTROOT/<dep>/.batch.json) is skipped;
+    A deployment folder directly holds log files (ROOT itself only when no
+    folder below it does); a driftproc.toml inside it is laid over --config
+    for that deployment; folders without logs are listed.  A deployment
+    whose outputs are newer than its logs and the config (same config hash,
+    recorded in OUTROOT/<dep>/.batch.json) is skipped;
     --overwrite reprocesses everything.  Prints one row per deployment
     (status ok/skipped/failed, drifters, fixes, seconds, message); exits 1 if
     any deployment failed.
@@ -66,10 +71,13 @@ def batch(ctx, root, output, scheduler, workers, timeout_s, figure, progress, co
 
         progress = sys.stderr.isatty() and verbosity >= 0
     report = run_batch(root, output, config_path=config, scheduler=scheduler, workers=workers,
-                       overwrite=overwrite, figure=figure, progress=progress, timeout_s=timeout_s)
+                       overwrite=overwrite, figure=figure, keep_stages=keep_stages, progress=progress,
+                       timeout_s=timeout_s)
     click.echo(report.table())
     c = report.counts()
-    click.echo(f"{len(report.results)} deployment(s): {c['ok']} ok, {c['skipped']} skipped, {c['failed']} failed "
+    n = len(report.results) - c.get("empty", 0)
+    empty = f", {c['empty']} folder(s) without logs" if c.get("empty") else ""
+    click.echo(f"{n} deployment(s): {c['ok']} ok, {c['skipped']} skipped, {c['failed']} failed{empty} "
                f"in {report.seconds:.1f} s ({report.scheduler}); outputs in {output}/")
     for r in report.failed:
         click.echo(f"error: {r.deployment}: {r.stage} failed at {r.file}: {r.message}", err=True)

@@ -44,10 +44,13 @@ class CutoffType(click.ParamType):
         return v
 
 
-def _run_stage(stage, input, output, overwrite, params, requires):
+def _run_stage(stage, input, output, overwrite, params):
     """Read ``input``, apply ``stage``, write ``output``; return the report."""
     from driftproc.io.stagefile import check_output_path, read_stage, write_stage
     from driftproc.stages.chain import apply_stage
+    from driftproc.stages.registry import stage as stage_spec
+
+    requires = stage_spec(stage).requires
 
     check_output_path(output, overwrite, [input])
     df, meta = read_stage(input, requires=requires, before=stage)
@@ -55,16 +58,16 @@ def _run_stage(stage, input, output, overwrite, params, requires):
         log.warning("%s has not been through `driftproc surfing`; surfing events are not rejected", input)
     out, new_meta = apply_stage(stage, df, meta, params, inputs=[input], where=str(input))
     write_stage(out, output, meta=new_meta, overwrite=overwrite, inputs=[input])
-    return out.attrs.get("report", {})
+    return new_meta.extra.get(stage, {})
 
 
 def _echo_report(stage, rep, output, as_json):
     if as_json:
         click.echo(json.dumps({"output": str(output), "report": rep}, indent=2, default=str))
         return
-    from driftproc.cli.run import format_stage_report
+    from driftproc.stages.registry import stage as stage_spec
 
-    click.echo(format_stage_report(stage, rep))
+    click.echo(stage_spec(stage).format_report(rep))
     click.echo(f"wrote {output}")
 
 
@@ -87,7 +90,7 @@ def gaps(input, output, max_gap_s, method, interval_s, as_json, config, overwrit
     Reads the output of `driftproc ingest`.  Rejected fixes count as missing.
     """
     rep = _run_stage("gaps", input, output, overwrite,
-                     {"max_gap_s": max_gap_s, "method": method, "interval_s": interval_s}, "ingest")
+                     {"max_gap_s": max_gap_s, "method": method, "interval_s": interval_s})
     _echo_report("gaps", rep, output, as_json)
 
 
@@ -126,7 +129,7 @@ def surfing(input, output, speed_threshold_ms, depth_m, wave_height_m, bore_frac
     params = dict(speed_threshold_ms=speed_threshold_ms, depth_m=depth_m, wave_height_m=wave_height_m,
                   bore_fraction=bore_fraction, window_s=window_s, min_duration_s=min_duration_s,
                   margin_s=margin_s, max_gap_s=max_gap_s, method=method, direction=direction)
-    rep = _run_stage("surfing", input, output, overwrite, params, "gaps")
+    rep = _run_stage("surfing", input, output, overwrite, params)
     _echo_report("surfing", rep, output, as_json)
 
 
@@ -157,7 +160,7 @@ def filter_cmd(input, output, cutoff_hz, order, min_length_s, settle_tol, noise_
         raise click.UsageError("--cutoff-hz auto needs --noise-report noise.json (from `driftproc noise`)")
     params = dict(cutoff_hz=cutoff_hz, order=order, min_length_s=min_length_s, settle_tol=settle_tol,
                   noise_report=noise_report)
-    rep = _run_stage("filter", input, output, overwrite, params, "gaps")
+    rep = _run_stage("filter", input, output, overwrite, params)
     _echo_report("filter", rep, output, as_json)
 
 
@@ -178,5 +181,5 @@ def velocity(input, output, scheme, noise_report, as_json, config, overwrite):
     Reads the output of `driftproc filter`.  Adds u_cross, u_long when the file
     has a local frame.
     """
-    rep = _run_stage("velocity", input, output, overwrite, {"scheme": scheme, "noise_report": noise_report}, "filter")
+    rep = _run_stage("velocity", input, output, overwrite, {"scheme": scheme, "noise_report": noise_report})
     _echo_report("velocity", rep, output, as_json)

@@ -18,52 +18,28 @@ from __future__ import annotations
 
 import inspect
 import json
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
 
 from driftproc.errors import ConfigError, InputError
 from driftproc.io.stagefile import StageMeta, provenance_record
+from driftproc.stages.registry import STAGES, processing_stages
+from driftproc.stages.registry import stage as stage_spec
 
-__all__ = ["process", "apply_stage", "stage_parameters", "read_noise_report", "velocity_errors_for_cutoff",
-           "STAGE_ORDER", "STAGE_FILES"]
+__all__ = ["process", "ChainResult", "apply_stage", "stage_parameters", "read_noise_report",
+           "velocity_errors_for_cutoff", "STAGE_ORDER", "STAGE_FILES", "format_gaps_report",
+           "format_surfing_report", "format_filter_report", "format_velocity_report"]
 
-#: stage names in order
-STAGE_ORDER = ("gaps", "surfing", "filter", "velocity")
-#: stage -> file name written by ``driftproc run``
-STAGE_FILES = {
-    "ingest": "ingest.parquet",
-    "gaps": "gaps.parquet",
-    "surfing": "surfing.parquet",
-    "filter": "filtered.parquet",
-    "velocity": "velocity.parquet",
-}
+#: stage names in order (after ingest), from the stage table
+STAGE_ORDER = processing_stages()
+#: stage -> file name written by ``driftproc run``, from the stage table
+STAGE_FILES = {s.name: s.file for s in STAGES}
 
 
 def _func(stage: str):
-    if stage == "gaps":
-        from driftproc.stages.gaps import fill_gaps
-
-        return fill_gaps
-    if stage == "surfing":
-        from driftproc.stages.surfing import reject_surfing
-
-        return reject_surfing
-    if stage == "filter":
-        from driftproc.stages.filter import lowpass
-
-        return lowpass
-    if stage == "velocity":
-        from driftproc.stages.velocity import velocity
-
-        return velocity
-    raise ValueError(f"unknown stage {stage!r}; stages: {', '.join(STAGE_ORDER)}")
-
-
-#: parameters a stage accepts besides its library function's keywords
-_EXTRA = {"filter": ("noise_report",), "velocity": ("noise_report",)}
-#: library keywords filled from the stage file's metadata, not from parameters
-_FROM_META = {"surfing": ("shore_normal_deg",), "velocity": ("shore_normal_deg", "velocity_error_std_ms")}
+    return stage_spec(stage).load()
 
 
 def stage_parameters(stage: str) -> dict:
@@ -72,13 +48,14 @@ def stage_parameters(stage: str) -> dict:
     >>> stage_parameters("gaps")
     {'max_gap_s': 10.0, 'method': 'linear', 'interval_s': None}
     """
-    sig = inspect.signature(_func(stage))
+    spec = stage_spec(stage)
+    sig = inspect.signature(spec.load())
     out = {
         name: p.default
         for name, p in sig.parameters.items()
-        if p.kind is inspect.Parameter.KEYWORD_ONLY and name not in _FROM_META.get(stage, ())
+        if p.kind is inspect.Parameter.KEYWORD_ONLY and name not in spec.from_meta
     }
-    for k in _EXTRA.get(stage, ()):
+    for k in spec.extra_params:
         out[k] = None
     return out
 
@@ -115,7 +92,7 @@ def _resolve(stage: str, params: dict | None, meta: StageMeta | None, where: str
             f"{where}: unknown key '{unknown[0]}' in [{stage}]; known keys: {', '.join(sorted(defaults))}"
         )
     full = {**defaults, **params}
-    kw = {k: v for k, v in full.items() if k not in _EXTRA.get(stage, ())}
+    kw = {k: v for k, v in full.items() if k not in stage_spec(stage).extra_params}
     noise = None
     if full.get("noise_report"):
         noise = read_noise_report(full["noise_report"])
@@ -225,19 +202,22 @@ def apply_stage(
     Returns
     -------
     out : DataFrame
-        The new table (``out.attrs["report"]`` holds the stage's report).
+        The new table.
     new_meta : StageMeta
         ``meta`` with ``stage`` set and one more history record (the full
         parameters, defaults included, and a summary), appended only after the
-        stage succeeded.
+        stage succeeded.  ``new_meta.extra[stage]`` is the stage's report.
     """
     full, kw = _resolve(stage, params, meta, where)
-    # a shallow view without attrs: pandas deep-copies attrs (the previous stage's report)
-    # on every operation, which costs seconds on a 1e6-row table
+    # a shallow view without attrs: pandas deep-copies attrs on every operation, which costs
+    # seconds on a 1e6-row table
     src = df.copy(deep=False)
     src.attrs = {}
-    out = _func(stage)(src, **kw)
-    report = out.attrs.get("report", {})
+    result = _func(stage)(src, **kw)
+    if isinstance(result, tuple):
+        out, report = result
+    else:  # a stage function not yet returning its report explicitly
+        out, report = result, result.attrs.pop("report", {})
     base = meta if meta is not None else StageMeta(stage="table")
     new = StageMeta(
         stage=stage,
@@ -249,6 +229,49 @@ def apply_stage(
         extra={**base.extra, stage: report},
     )
     return out, new
+
+
+@dataclass
+class ChainResult:
+    """What :func:`process` returns: each stage's table, payload and report.
+
+    Attributes
+    ----------
+    frames : dict of str to DataFrame
+        Stage name -> its output table.
+    meta : dict of str to StageMeta
+        Stage name -> its payload (provenance history up to that stage).
+    reports : dict of str to dict
+        Stage name -> its report.
+
+    ``result["velocity"]`` is ``result.frames["velocity"]``, and
+    ``result.velocity`` too.
+    """
+
+    frames: dict = field(default_factory=dict)
+    meta: dict = field(default_factory=dict)
+    reports: dict = field(default_factory=dict)
+
+    def __getitem__(self, stage: str) -> pd.DataFrame:
+        if stage == "meta":  # the mapping form of driftproc 0.1
+            return self.meta  # type: ignore[return-value]
+        if stage == "reports":
+            return self.reports  # type: ignore[return-value]
+        try:
+            return self.frames[stage]
+        except KeyError:
+            raise KeyError(f"no stage {stage!r} in this result; stages run: {', '.join(self.frames)}") from None
+
+    def __getattr__(self, stage: str) -> pd.DataFrame:
+        frames = self.__dict__.get("frames", {})
+        if stage in frames:
+            return frames[stage]
+        raise AttributeError(stage)
+
+    @property
+    def last(self) -> pd.DataFrame:
+        """The table of the last stage run."""
+        return next(reversed(self.frames.values()))
 
 
 def process(
@@ -277,10 +300,10 @@ def process(
 
     Returns
     -------
-    dict
-        ``{"gaps": df, "surfing": df, "filter": df, "velocity": df,
-        "meta": {stage: StageMeta}, "reports": {stage: dict}}``.  The input is
-        not modified.
+    ChainResult
+        ``result["velocity"]`` (or ``result.frames["velocity"]``) is the
+        velocity table, ``result.reports[stage]`` and ``result.meta[stage]``
+        each stage's report and payload.  The input is not modified.
 
     Examples
     --------
@@ -296,12 +319,68 @@ def process(
     for s in stages:
         if s not in STAGE_ORDER:
             raise ValueError(f"unknown stage {s!r}; stages: {', '.join(STAGE_ORDER)}")
-    result: dict = {"meta": {}, "reports": {}}
+    result = ChainResult()
     df, m = track_df, meta
     for s in stages:
-        p = dict(params[s] or {})
-        df, m = apply_stage(s, df, m, p)
-        result[s] = df
-        result["meta"][s] = m
-        result["reports"][s] = df.attrs.get("report", {})
+        df, m = apply_stage(s, df, m, dict(params[s] or {}))
+        result.frames[s] = df
+        result.meta[s] = m
+        result.reports[s] = m.extra.get(s, {})
     return result
+
+
+# ----------------------------------------------------------------------------- reports as text
+def format_gaps_report(rep: dict) -> str:
+    """The gaps stage's report as text (what ``driftproc gaps`` prints)."""
+    lines = [f"gaps: max gap {rep.get('max_gap_s')} s, {rep.get('method')} interpolation"]
+    for d, r in rep.get("drifters", {}).items():
+        if r.get("dropped"):
+            lines.append(f"  {d}: {r['usable']} usable fix(es), dropped")
+            continue
+        lines.append(
+            f"  {d}: {r['usable']} usable of {r['fixes']} fixes, interval {r['interval_s']:g} s, "
+            f"{r['gaps_filled']} gaps filled ({r['filled']} samples), {r['gaps_split']} long gaps, "
+            f"{r['segments']} segment(s), longest gap {r['longest_gap_s']:g} s"
+        )
+    return "\n".join(lines)
+
+
+def format_surfing_report(rep: dict) -> str:
+    """The surfing stage's report as text (what ``driftproc surfing`` prints)."""
+    lines = [
+        f"surfing: threshold {rep['threshold_ms']:.2f} m/s ({rep['direction']}), window {rep['window_s']:g} s, "
+        f"min {rep['min_duration_s']:g} s, margin {rep['margin_s']:g} s",
+        f"  {rep['n_events']} event(s), {rep['surfing_samples']} samples flagged, "
+        f"{rep['refilled_samples']} refilled, {rep['removed_samples']} removed (holes > {rep['max_gap_s']:g} s)",
+    ]
+    events = rep.get("events") or []
+    if events:
+        w = max(8, *(len(str(e["drifter"])) for e in events))
+        lines.append(f"  {'drifter':<{w}} {'start':<26} {'end':<26} {'dur_s':>6} {'max_m_s':>7} {'mean_m_s':>8}")
+        for e in events:
+            mx = "" if e["max_speed_ms"] is None else f"{e['max_speed_ms']:.2f}"
+            mn = "" if e["mean_speed_ms"] is None else f"{e['mean_speed_ms']:.2f}"
+            lines.append(f"  {e['drifter']:<{w}} {e['start']:<26} {e['end']:<26} {e['duration_s']:>6.0f} "
+                         f"{mx:>7} {mn:>8}")
+    return "\n".join(lines)
+
+
+def format_filter_report(rep: dict) -> str:
+    """The filter stage's report as text (what ``driftproc filter`` prints)."""
+    st = ", ".join(f"{v:g} s" for v in rep.get("settling_time_s", {}).values()) or "-"
+    return (
+        f"filter: Butterworth order {rep['order']}, cutoff {rep['cutoff_hz']:g} Hz, zero phase; "
+        f"{rep['segments_filtered']} segment(s) filtered, {rep['segments_dropped']} dropped "
+        f"(shorter than {rep['min_length_s']:g} s, {rep['samples_dropped']} samples); "
+        f"settling time {st}, {rep['edge_samples']} edge samples"
+    )
+
+
+def format_velocity_report(rep: dict) -> str:
+    """The velocity stage's report as text (what ``driftproc velocity`` prints)."""
+    ms = rep.get("mean_speed_ms")
+    mx = rep.get("max_speed_ms")
+    return (
+        f"velocity: {rep['scheme']} differences, {rep['samples_with_velocity']} samples with a velocity"
+        + (f", mean speed {ms:.3f} m/s, max {mx:.3f} m/s" if ms is not None else "")
+    )

@@ -422,13 +422,15 @@ def lowpass(
 
     Returns
     -------
-    DataFrame
+    out : DataFrame
         A new table: ``easting``, ``northing`` (and ``x``, ``y``, ``lat``,
         ``lon`` when present) filtered with :func:`butter_lowpass`;
         ``easting_raw``, ``northing_raw`` (and ``x_raw``, ``y_raw``) keep the
         unfiltered values; ``edge`` is true within the settling time of a
         segment end.  Rows of dropped segments are removed.
-        ``attrs["report"]`` has the counts and the settling time.
+    report : dict
+        Cutoff, order, segments filtered and dropped, samples dropped, the
+        settling time per sampling interval (s) and the number of edge samples.
 
     Raises
     ------
@@ -513,7 +515,7 @@ def lowpass(
     new = [c + "_raw" for c in raw_cols] + ["edge"]
     out = out[[c for c in out.columns if c not in new] + new]
     fs_list = sorted(settle_by_fs)
-    out.attrs["report"] = {
+    report = {
         "cutoff_hz": float(cutoff_hz),
         "order": int(order),
         "min_length_s": float(min_length_s),
@@ -523,4 +525,4 @@ def lowpass(
         "settling_time_s": {str(1.0 / f): settle_by_fs[f] / f for f in fs_list},
         "edge_samples": int(edge[keep].sum()),
     }
-    return out
+    return out, report

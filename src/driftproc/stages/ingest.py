@@ -167,18 +167,23 @@ class IngestResult:
 #: suffixes in a deployment folder that are never logs (notes, configs, driftproc's own outputs)
 _NOT_LOGS = (".md", ".txt", ".json", ".toml", ".yaml", ".yml", ".parquet", ".png", ".gif", ".nc",
              ".geojson", ".pdf")
+#: file names in a deployment folder that are never logs (the deployment sheet)
+NOT_LOG_NAMES = ("deployments.csv",)
+
+
+def is_log_candidate(p: Path) -> bool:
+    """Whether a file in a folder is read as a log: regular, not hidden, not a note/config/output/sheet."""
+    return (p.is_file() and not p.name.startswith(".") and p.suffix.lower() not in _NOT_LOGS
+            and p.name.lower() not in NOT_LOG_NAMES)
 
 
 def expand_inputs(paths) -> list[Path]:
-    """Files named, and the regular non-hidden files inside folders named (sorted)."""
+    """Files named, and the log files inside folders named (:func:`is_log_candidate`), sorted."""
     out: list[Path] = []
     for p in paths:
         p = Path(p)
         if p.is_dir():
-            kids = sorted(
-                q for q in p.iterdir()
-                if q.is_file() and not q.name.startswith(".") and q.suffix.lower() not in _NOT_LOGS
-            )
+            kids = sorted(q for q in p.iterdir() if is_log_candidate(q))
             if not kids:
                 raise InputError(f"{p}: folder holds no log files")
             out.extend(kids)

@@ -1,0 +1,435 @@
+"""One deployment through the whole chain into one folder: the library behind ``run`` and ``batch``.
+
+For Jupyter::
+
+    import driftproc
+    res = driftproc.run_deployment(["deploy/"], "out/deploy", config="my.toml")
+    res.frames["velocity"][["drifter", "time", "u", "v"]]
+    print(res.text)                       # the per-drifter summary table
+
+:func:`run_deployment` reads the logs (ingest), applies every processing stage of
+the stage table (:mod:`driftproc.stages.registry`) in order, and writes into
+``outdir``: ``velocity.parquet`` (every stage's file with ``keep_stages``),
+``summary.txt``, ``summary.json`` and the figures.  Each file is written
+atomically; ``summary.json`` is written last, so its presence means the run
+finished.  A hidden marker file (:data:`INCOMPLETE_MARKER`) is present while a
+run works and after an interrupted one: the files of an interrupted run are
+replaced by the next run without ``overwrite``, a finished run's are refused.
+
+Any failure raises :class:`~driftproc.errors.RunFailed` naming the step
+(``config``, ``outputs``, ``ingest``, a stage, ``figure``, ``summary``) and the
+file, with one line of explanation; nothing is written before the inputs have
+been read and found to hold a usable fix.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+from driftproc.errors import ConfigError, DriftprocError, RunFailed
+from driftproc.stages.registry import STAGES, processing_stages
+from driftproc.stages.registry import stage as stage_spec
+
+__all__ = ["run_deployment", "RunResult", "RUN_TABLES", "INCOMPLETE_MARKER", "output_names",
+           "resolve_config", "drifter_summary", "format_summary"]
+
+log = logging.getLogger(__name__)
+
+#: the config tables a run reads
+RUN_TABLES = (*(s.name for s in STAGES), "run")
+#: hidden file present in the output folder while a run works (and after an interrupted one)
+INCOMPLETE_MARKER = ".driftproc-run-incomplete"
+#: text outputs of every run
+SUMMARY_FILES = ("summary.txt", "summary.json")
+#: figures a run draws (with ``figure``)
+FIGURE_FILES = ("trajectory.png",)
+
+
+def output_names(figure: bool = True, keep_stages: bool = False) -> list[str]:
+    """The files a run writes into its folder, in the order it finishes them.
+
+    >>> output_names(figure=False)
+    ['velocity.parquet', 'summary.txt', 'summary.json']
+    >>> output_names(keep_stages=True)[:2]
+    ['ingest.parquet', 'gaps.parquet']
+    """
+    stages = [s.file for s in STAGES] if keep_stages else [STAGES[-1].file]
+    return [*stages, "summary.txt", *(FIGURE_FILES if figure else ()), "summary.json"]
+
+
+@dataclass
+class RunResult:
+    """What :func:`run_deployment` returns.
+
+    Attributes
+    ----------
+    outdir : Path
+        The output folder.
+    outputs : list of Path
+        The files written, in the order they were finished.
+    summary : dict
+        The content of ``summary.json``.
+    text : str
+        The per-drifter summary table (``summary.txt``).
+    stage_text : dict of str to str
+        Each stage's report as text.
+    unreadable : list of (str, str)
+        Input files that could not be read, with the reason (the other files
+        were processed; ``driftproc run`` exits 1 for these).
+    frames : dict of str to DataFrame
+        Each stage's table (``frames["velocity"]``).
+    reports : dict of str to dict
+        Each stage's report.
+    """
+
+    outdir: Path
+    outputs: list[Path]
+    summary: dict
+    text: str
+    stage_text: dict = field(default_factory=dict)
+    unreadable: list = field(default_factory=list)
+    frames: dict = field(default_factory=dict)
+    reports: dict = field(default_factory=dict)
+
+    @property
+    def drifters(self) -> int:
+        """Number of drifters in the summary."""
+        return len(self.summary.get("drifters", {}))
+
+    @property
+    def fixes(self) -> int:
+        """Number of ingested epochs over all drifters."""
+        return int(sum(int(d.get("fixes", 0)) for d in self.summary.get("drifters", {}).values()))
+
+
+# ----------------------------------------------------------------------------- configuration
+def resolve_config(config: dict | str | os.PathLike | None, source: str | None = None) -> tuple[dict, str]:
+    """The stage tables of a config (a parsed dict, a TOML path or None) and its name for messages.
+
+    Returns ``({"ingest": IngestConfig, "gaps": {...}, ..., "run": {...}}, source)``.
+    Tables other than the run's are left alone (a config file may hold every
+    command's table).
+
+    Raises
+    ------
+    ConfigError
+        An unknown key in one of the run's tables, a table that is not a table,
+        or a bad ingest setting.
+    """
+    from driftproc.config import check_keys, load_config
+    from driftproc.stages.chain import stage_parameters
+    from driftproc.stages.ingest import IngestConfig
+
+    if config is None or isinstance(config, dict):
+        cfg, src = dict(config or {}), source or "config"
+    else:
+        cfg, src = load_config(config), source or str(config)
+    out: dict[str, Any] = {}
+    for name in RUN_TABLES:
+        t = cfg.get(name, {})
+        if not isinstance(t, dict):
+            raise ConfigError(f"{src}: [{name}] must be a table")
+        out[name] = dict(t)
+    for name in processing_stages():
+        check_keys(out[name], stage_parameters(name), name, source=src)
+    out["ingest"] = IngestConfig.from_dict(out["ingest"], source=src)
+    return out, src
+
+
+# ----------------------------------------------------------------------------- summary
+def drifter_summary(ingest_df, gaps_rep: dict, surf_rep: dict, vel_df) -> dict:
+    """Per-drifter summary of a run (fixes, gaps, segments, surfing, speeds).
+
+    Mean and maximum speed (m/s) are over samples with a velocity outside the
+    filter's edge zones (``edge`` false); ``max_speed_all_ms`` includes them.
+    """
+    import numpy as np
+
+    out = {}
+    ing_names = ingest_df["drifter"].astype(str).to_numpy()
+    vel_names = vel_df["drifter"].astype(str).to_numpy()
+    for d in sorted(set(ing_names)):
+        ing = ingest_df[ing_names == d]
+        g = gaps_rep.get("drifters", {}).get(d, {})
+        s = surf_rep.get("drifters", {}).get(d, {})
+        v = vel_df[vel_names == d]
+        sp = v["speed"].to_numpy(dtype=float) if len(v) else np.empty(0)
+        edge = v["edge"].to_numpy(dtype=bool) if "edge" in v.columns and len(v) else np.zeros(sp.size, bool)
+        good = np.isfinite(sp) & ~edge
+        t = ing["time"].dropna()
+        rec = {
+            "fixes": int(len(ing)),
+            "rejected": int(ing["rejected"].sum()) if "rejected" in ing.columns else 0,
+            "start": t.min().isoformat() if len(t) else None,
+            "end": t.max().isoformat() if len(t) else None,
+            "interval_s": g.get("interval_s"),
+            "gaps_filled": g.get("gaps_filled", 0),
+            "samples_filled": g.get("filled", 0),
+            "long_gaps": g.get("gaps_split", 0),
+            "segments": int(v.loc[v["segment"] >= 0, "segment"].nunique()) if len(v) else 0,
+            "surfing_events": s.get("events", 0),
+            "surfing_s": s.get("surfing_s", 0.0),
+            "samples_with_velocity": int(np.isfinite(sp).sum()),
+            "mean_speed_ms": float(np.mean(sp[good])) if good.any() else None,
+            "max_speed_ms": float(np.max(sp[good])) if good.any() else None,
+            "max_speed_all_ms": float(np.nanmax(sp)) if np.isfinite(sp).any() else None,
+        }
+        if {"u", "v"} <= set(v.columns) and good.any():
+            rec["mean_u_ms"] = float(np.mean(v["u"].to_numpy(dtype=float)[good]))
+            rec["mean_v_ms"] = float(np.mean(v["v"].to_numpy(dtype=float)[good]))
+        out[d] = rec
+    return out
+
+
+def format_summary(summary: dict) -> str:
+    """The per-drifter summary as a text table (columns widen for long drifter names)."""
+
+    def f(x, fmt):
+        return "-" if x is None else format(x, fmt)
+
+    w = max(10, *(len(str(d)) + 2 for d in summary["drifters"])) if summary["drifters"] else 10
+    hdr = (f"{'drifter':<{w}}{'fixes':>8}{'rejected':>9}{'filled':>8}{'gaps':>6}{'long':>6}{'segs':>6}"
+           f"{'surf_ev':>8}{'surf_s':>8}{'mean_ms':>9}{'max_ms':>8}")
+    lines = [hdr]
+    for d, r in summary["drifters"].items():
+        lines.append(
+            f"{d:<{w}}{r['fixes']:>8}{r['rejected']:>9}{r['samples_filled']:>8}{r['gaps_filled']:>6}"
+            f"{r['long_gaps']:>6}{r['segments']:>6}{r['surfing_events']:>8}{r['surfing_s']:>8.0f}"
+            f"{f(r['mean_speed_ms'], '.3f'):>9}{f(r['max_speed_ms'], '.3f'):>8}"
+        )
+    lines.append("")
+    lines.append("gaps: samples filled across short gaps, short gaps filled, long gaps (track split); "
+                 "speeds (m/s) exclude filter edge zones")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- the run
+def _usable(track) -> int:
+    """Number of fixes in an ingest table that QC did not reject."""
+    if "rejected" not in track.columns:
+        return len(track)
+    return int((~track["rejected"].to_numpy(dtype=bool)).sum())
+
+
+def _prepare_outdir(out: Path, names: list[str], overwrite: bool) -> tuple[Path, bool]:
+    """Create ``out``, refuse existing outputs (unless an interrupted run's), mark it; -> (marker, overwrite)."""
+    from driftproc.errors import OutputError
+    from driftproc.io.stagefile import check_output_path
+
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"{out} exists and is not a folder")
+    marker = out / INCOMPLETE_MARKER
+    resume = marker.exists()
+    if resume:
+        log.warning("%s: replacing the files of an interrupted run", out)
+    for n in names:  # refuse before any work is done
+        check_output_path(out / n, overwrite or resume)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        marker.write_text("driftproc run in progress (or interrupted); the next run replaces these files\n")
+    except OSError as e:
+        raise OutputError(f"{out}: cannot write: {e.strerror or e}") from None
+    return marker, overwrite or resume
+
+
+def run_deployment(
+    inputs: Iterable[str | os.PathLike],
+    outdir: str | os.PathLike,
+    *,
+    config: dict | str | os.PathLike | None = None,
+    overwrite: bool = False,
+    figure: bool = True,
+    local_frame: bool = True,
+    keep_stages: bool = False,
+    on_step: Callable[[str], None] | None = None,
+    config_source: str | None = None,
+) -> RunResult:
+    """Raw logs -> ingest -> gaps -> surfing -> filter -> velocity, with summary and figure, into ``outdir``.
+
+    Parameters
+    ----------
+    inputs : sequence of path
+        Log files, or folders of logs (their regular, non-hidden files).
+    outdir : path
+        Output folder (created if needed).
+    config : dict, path or None
+        A TOML config (path) or its parsed content: the ``[ingest]``, ``[gaps]``,
+        ``[surfing]``, ``[filter]``, ``[velocity]`` tables give the stages'
+        parameters (defaults everywhere without).  Other tables are ignored.
+    overwrite : bool
+        Replace the outputs of a finished run.
+    figure : bool
+        Draw ``trajectory.png``.
+    local_frame : bool
+        Draw it in the local shore frame when one is configured, else UTM.
+    keep_stages : bool
+        Write every stage's table (``ingest.parquet``, ``gaps.parquet``,
+        ``surfing.parquet``, ``filtered.parquet``) besides ``velocity.parquet``.
+    on_step : callable, optional
+        Called with each step's name when it is done (a progress bar).
+    config_source : str, optional
+        The config's name in messages (default: its path, or ``config``).
+
+    Returns
+    -------
+    RunResult
+
+    Raises
+    ------
+    RunFailed
+        With ``stage`` (``config``, ``outputs``, ``ingest``, ``gaps``,
+        ``surfing``, ``filter``, ``velocity``, ``figure``, ``summary``) and
+        ``file``: a bad config, an existing output, no readable input or no
+        usable fix, a stage's error, a failed write.
+    """
+    from driftproc.io.stagefile import atomic_write, sha256_file, write_stage
+    from driftproc.stages.chain import apply_stage
+
+    inputs = [str(i) for i in inputs]
+    out = Path(outdir)
+    step = on_step or (lambda name: None)
+    try:
+        tables, source = resolve_config(config, config_source)
+    except ConfigError as e:
+        raise RunFailed(str(e), "config", None if isinstance(config, dict) or config is None else str(config)) from None
+    names = output_names(figure, keep_stages)
+    try:
+        marker, overwrite = _prepare_outdir(out, names, overwrite)
+    except DriftprocError as e:
+        raise RunFailed(str(e), "outputs", str(out)) from None
+
+    # ingest first: nothing but the marker is written before the logs proved usable
+    ingest = stage_spec("ingest")
+    try:
+        res = ingest.load()(inputs, config=tables["ingest"])
+    except (DriftprocError, ValueError) as e:
+        _abandon(marker)
+        raise RunFailed(str(e), "ingest", ", ".join(inputs)) from None
+    for path, msg in res.errors:
+        log.error("%s: %s", path, msg)
+    if _usable(res.track) == 0:
+        _abandon(marker)
+        raise RunFailed(f"no usable fix in {', '.join(inputs)} ({_rejection_reasons(res)}); nothing written",
+                        "ingest", ", ".join(inputs))
+    stage_text = {"ingest": ingest.format_report(res)}
+    log.info("%s", stage_text["ingest"])
+    step("ingest")
+
+    written: list[Path] = []
+    # Stage files are written by one background thread while the next stage computes (pyarrow
+    # releases the GIL); each write is atomic, and leaving the pool waits for pending ones.
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="driftproc-write")
+    pending: list[tuple[str, Path, Future]] = []
+
+    def _write(df_, path_, meta_, ins):
+        write_stage(df_, path_, meta=meta_, overwrite=overwrite, inputs=ins)
+        return {"path": str(path_), "sha256": sha256_file(path_)}
+
+    def _wait(name: str, path: Path, fut: Future):
+        try:
+            rec = fut.result()
+        except (DriftprocError, ValueError, OSError) as e:
+            raise RunFailed(str(e), name, str(path)) from None
+        written.append(path)
+        return rec
+
+    try:
+        frames = {"ingest": res.track}
+        reports: dict[str, dict] = {}
+        df, meta = res.track, res.meta
+        if keep_stages:
+            p = out / ingest.file
+            pending.append(("ingest", p, pool.submit(_write, res.track, p, res.meta, inputs)))
+        for name in processing_stages():
+            spec = stage_spec(name)
+            try:
+                df, meta = apply_stage(name, df, meta, tables[name], inputs=(), where=source)
+            except (DriftprocError, ValueError) as e:
+                raise RunFailed(str(e), name, str(out / spec.file)) from None
+            # the history names the previous stage's file and its hash when it is on disk
+            # (a stage whose table is not kept has no file: its record stands in the history)
+            meta.history[-1]["inputs"] = [_wait(*pending.pop())] if pending else []
+            frames[name], reports[name] = df, meta.extra.get(name, {})
+            stage_text[name] = spec.format_report(reports[name])
+            log.info("%s", stage_text[name])
+            if keep_stages or name == processing_stages()[-1]:
+                p = out / spec.file
+                pending.append((name, p, pool.submit(_write, df, p, meta, [])))
+            step(name)
+        summary = _summary(inputs, out, res, reports, frames, meta, keep_stages)
+        text = format_summary(summary)
+        try:
+            atomic_write(out / "summary.txt", lambda f: f.write((text + "\n").encode()))
+        except DriftprocError as e:
+            raise RunFailed(str(e), "summary", str(out / "summary.txt")) from None
+        if figure:
+            _figures(out, frames, summary, inputs, local_frame)
+            written.extend(out / n for n in FIGURE_FILES)
+            step("figure")
+        while pending:  # the velocity file: raise its error here, if any
+            _wait(*pending.pop(0))
+        # summary.json last: its presence means the run finished
+        try:
+            atomic_write(out / "summary.json",
+                         lambda f: f.write(json.dumps(summary, indent=2, default=str).encode()))
+        except DriftprocError as e:
+            raise RunFailed(str(e), "summary", str(out / "summary.json")) from None
+        step("summary")
+        marker.unlink()
+    finally:
+        pool.shutdown(wait=True)
+    outputs = [out / n for n in names]
+    return RunResult(outdir=out, outputs=outputs, summary=summary, text=text, stage_text=stage_text,
+                     unreadable=list(res.errors), frames=frames, reports=reports)
+
+
+def _rejection_reasons(res) -> str:
+    """Why an ingest result holds no usable fix: per drifter, the fixes rejected and the main reasons."""
+    parts = [f"{f}: {m}" for f, m in res.errors]
+    for d in res.drifters:
+        top = sorted(d.get("rejected_by_reason", {}).items(), key=lambda kv: -kv[1])[:3]
+        reasons = ", ".join(f"{k} {v}" for k, v in top)
+        parts.append(f"{d['drifter']}: {d['rejected']} of {d['fixes']} fixes rejected"
+                     + (f" ({reasons})" if reasons else ""))
+    return "; ".join(parts) or "no fixes"
+
+
+def _abandon(marker: Path) -> None:
+    """Remove the marker of a run that wrote nothing (its folder stays as it was)."""
+    try:
+        marker.unlink()
+    except OSError:
+        pass
+
+
+def _summary(inputs, out: Path, res, reports: dict, frames: dict, meta, keep_stages: bool) -> dict:
+    return {
+        "inputs": list(inputs),
+        "output": str(out),
+        "crs_epsg": res.meta.crs_epsg,
+        "frame": res.meta.frame,
+        "unreadable": [{"file": f, "error": m} for f, m in res.errors],
+        "drifters": drifter_summary(res.track, reports["gaps"], reports["surfing"], frames["velocity"]),
+        "surfing_events": reports["surfing"].get("events", []),
+        "stage_files": [s.file for s in STAGES] if keep_stages else [STAGES[-1].file],
+        "parameters": {r["stage"]: r["parameters"] for r in meta.history},
+    }
+
+
+def _figures(out: Path, frames: dict, summary: dict, inputs, local_frame: bool) -> None:
+    from driftproc.plots.trajectory import save_trajectory_figure
+
+    title = f"{len(summary['drifters'])} drifter(s), {Path(str(inputs[0])).name}"
+    # surfing samples at their positions before rejection (same rows as the surfing table)
+    marks = frames["gaps"].assign(surfing=frames["surfing"]["surfing"].to_numpy())
+    try:
+        save_trajectory_figure(frames["velocity"], out / "trajectory.png", local=local_frame,
+                               surfing=marks, title=title)
+    except (DriftprocError, ValueError, OSError) as e:
+        raise RunFailed(str(e), "figure", str(out / "trajectory.png")) from None
