@@ -31,7 +31,7 @@ test: $(VENV)/.installed
 
 demo: $(VENV)/.installed
 	@mkdir -p $(OUT)
-	$(DP) run sample_data/deployments/citybeach -o $(OUT)/citybeach --overwrite --config configs/citybeach.toml
+	$(DP) run sample_data/deployments/citybeach -o $(OUT)/citybeach --overwrite --keep-stages --config configs/citybeach.toml
 	$(DP) noise sample_data/stationary/stationary.nmea -o $(OUT)/noise --overwrite \
 	    --deployment $(OUT)/citybeach/gaps.parquet
 	$(DP) export $(OUT)/citybeach/velocity.parquet -o $(OUT)/citybeach/velocity.nc --overwrite

@@ -10,6 +10,7 @@ The library API (usable from Python and Jupyter) is imported lazily so that
     df = driftproc.read_log("D01.nmea")            # one raw log -> track DataFrame
     res = driftproc.ingest(["deploy/"])             # many files, QC + UTM -> IngestResult
     stages = driftproc.process(res.track, meta=res.meta)  # gaps -> surfing -> filter -> velocity
+    run = driftproc.run_deployment(["deploy/"], "out/")   # what `driftproc run` does -> RunResult
 """
 
 from __future__ import annotations
@@ -25,6 +26,9 @@ _LAZY = {
     "lowpass": "driftproc.stages.filter",
     "velocity": "driftproc.stages.velocity",
     "process": "driftproc.stages.chain",
+    "run_deployment": "driftproc.pipeline",
+    "RunResult": "driftproc.pipeline",
+    "RunFailed": "driftproc.errors",
     "read_stage": "driftproc.io.stagefile",
     "write_stage": "driftproc.io.stagefile",
 }
