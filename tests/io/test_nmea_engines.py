@@ -108,9 +108,17 @@ def test_read_nmea_engines_agree_across_chunks(tmp_path):
             ref.n_records, ref.n_bad, ref.bad_reasons, ref.info)
 
 
-def test_auto_engine_threshold():
-    assert nmea._choose_engine("auto", nmea.PYTHON_MAX_BYTES) == "python"
+def test_auto_engine_threshold(monkeypatch):
+    """Plain Python up to PYTHON_MAX_BYTES per process (not per file), compiled once loaded."""
+    monkeypatch.setattr(nmea, "_JIT", None)
+    monkeypatch.setattr(nmea, "_python_bytes", 0)
     assert nmea._choose_engine("auto", nmea.PYTHON_MAX_BYTES + 1) == "numba"
+    assert nmea._choose_engine("auto", nmea.PYTHON_MAX_BYTES - 10) == "python"
+    assert nmea._choose_engine("auto", 10) == "python"
+    assert nmea._choose_engine("auto", 1) == "numba"  # the process's plain-Python budget is spent
+    monkeypatch.setattr(nmea, "_python_bytes", 0)
+    monkeypatch.setattr(nmea, "_JIT", {})
+    assert nmea._choose_engine("auto", 10) == "numba"  # compiled kernels already loaded
     with pytest.raises(ValueError, match="engine must be one of"):
         nmea.parse_nmea_bytes(b"", engine="cython")
 

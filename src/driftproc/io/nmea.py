@@ -23,6 +23,17 @@ Robustness rules (every one is tested):
 
 The file is read in bounded chunks (``chunk_bytes``), split at a line end, so
 memory grows with the number of epochs, not with the file size.
+
+Two engines, one code: the kernels below are written once, in the subset of Python that
+numba compiles.  A small file (up to :data:`PYTHON_MAX_BYTES`) is parsed by running them as
+plain Python: numba is not even imported, which saves ~1 s per process (its import and the
+load of its cached kernels), more than plain Python spends on a day's 1 Hz log.  A larger
+file is parsed by the same functions compiled with ``numba.njit(cache=True)``, on worker
+threads.  The results are bit-identical (``tests/io/test_nmea_engines.py`` compares them on
+real logs, edge cases and fuzzed input): plain Python reads ``bytes`` (items are Python ints,
+like numba's promotion of uint8), wraps integer fields to int64 like numba's arithmetic
+(:func:`_wrap_i64`), and hands a chunk to the compiled kernels when a value does not fit the
+narrower integer column numpy would cast it to.
 """
 
 from __future__ import annotations
@@ -56,9 +67,11 @@ NS_PER_S = 1_000_000_000
 DAY_NS = 86400 * NS_PER_S
 
 
-#: inputs below this many bytes are parsed by the kernels run as plain Python, larger ones
-#: by the same kernels compiled with numba (see "Two engines" in the module docstring)
-PYTHON_MAX_BYTES = 2 << 20
+#: inputs up to this many bytes are parsed by the kernels run as plain Python, larger ones by
+#: the same kernels compiled with numba (see "Two engines" in the module docstring).  Measured
+#: (docs/processing.md section 7): plain Python costs ~0.55 s of CPU per MB; importing numba and
+#: loading its cached kernels ~0.8-1.2 s per process, so the two cost the same near 1.5-2 MB.
+PYTHON_MAX_BYTES = 3 << 19  # 1.5 MiB
 ENGINES = ("auto", "python", "numba")
 #: files above this size get a progress bar (stderr on a terminal, not with -q)
 PROGRESS_MIN_BYTES = 64 << 20
@@ -807,11 +820,24 @@ def _run_kernels(scan, merge, buf, final, ck_mode, counts, *, as_lists: bool):
     return {k: v[:ne] for k, v in e.items()}, used
 
 
+#: bytes this process has parsed with the plain-Python kernels by the ``auto`` engine choice
+_python_bytes = 0
+
+
 def _choose_engine(engine: str, nbytes: int) -> str:
+    """``auto``: plain Python while this process's plain-Python bytes stay within the limit.
+
+    The limit is per process, not per file (a folder of many small logs costs as much as one
+    big one), and once the compiled kernels are loaded they are always used.
+    """
+    global _python_bytes
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, not {engine!r}")
     if engine == "auto":
-        return "python" if nbytes <= PYTHON_MAX_BYTES else "numba"
+        if _JIT is None and _python_bytes + nbytes <= PYTHON_MAX_BYTES:
+            _python_bytes += nbytes
+            return "python"
+        return "numba"
     return engine
 
 
@@ -848,8 +874,9 @@ def parse_nmea_bytes(data: bytes, *, checksum: str = "verify", engine: str = "au
     checksum : {"verify", "require", "ignore"}
         Checksum policy (see module docstring).
     engine : {"auto", "python", "numba"}
-        Run the kernels as plain Python or compiled; ``auto`` picks plain Python up to
-        :data:`PYTHON_MAX_BYTES`.  Both give bit-identical results.
+        Run the kernels as plain Python or compiled; ``auto`` picks plain Python while the
+        process has parsed at most :data:`PYTHON_MAX_BYTES` that way (and has not loaded the
+        compiled kernels).  Both give bit-identical results.
 
     Returns
     -------
@@ -1035,7 +1062,8 @@ def read_nmea(
     engine : {"auto", "python", "numba"}
         How the kernels run: plain Python (no numba import; the fast choice for a small
         file, where importing numba and loading its cache costs ~1 s) or compiled.
-        ``auto``: plain Python up to :data:`PYTHON_MAX_BYTES`.  Results are bit-identical.
+        ``auto``: plain Python while the process has parsed at most :data:`PYTHON_MAX_BYTES`
+        that way and has not loaded the compiled kernels.  Results are bit-identical.
     progress : bool, optional
         A progress bar on stderr; default: for files above :data:`PROGRESS_MIN_BYTES` when
         stderr is a terminal and driftproc's log level is WARNING or lower (not with ``-q``).
