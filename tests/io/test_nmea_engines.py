@@ -110,14 +110,14 @@ def test_read_nmea_engines_agree_across_chunks(tmp_path):
 
 def test_auto_engine_threshold(monkeypatch):
     """Plain Python up to PYTHON_MAX_BYTES per process (not per file), compiled once loaded."""
-    monkeypatch.setattr(nmea, "_JIT", None)
+    monkeypatch.setattr(nmea._K, "_compiled", None)
     monkeypatch.setattr(nmea, "_python_bytes", 0)
     assert nmea._choose_engine("auto", nmea.PYTHON_MAX_BYTES + 1) == "numba"
     assert nmea._choose_engine("auto", nmea.PYTHON_MAX_BYTES - 10) == "python"
     assert nmea._choose_engine("auto", 10) == "python"
     assert nmea._choose_engine("auto", 1) == "numba"  # the process's plain-Python budget is spent
     monkeypatch.setattr(nmea, "_python_bytes", 0)
-    monkeypatch.setattr(nmea, "_JIT", {})
+    monkeypatch.setattr(nmea._K, "_compiled", {})
     assert nmea._choose_engine("auto", 10) == "numba"  # compiled kernels already loaded
     with pytest.raises(ValueError, match="engine must be one of"):
         nmea.parse_nmea_bytes(b"", engine="cython")

@@ -32,8 +32,8 @@ file is parsed by the same functions compiled with ``numba.njit(cache=True)``, o
 threads.  The results are bit-identical (``tests/io/test_nmea_engines.py`` compares them on
 real logs, edge cases and fuzzed input): plain Python reads ``bytes`` (items are Python ints,
 like numba's promotion of uint8), wraps integer fields to int64 like numba's arithmetic
-(:func:`_wrap_i64`), and hands a chunk to the compiled kernels when a value does not fit the
-narrower integer column numpy would cast it to.
+(:func:`driftproc._jit.wrap_i64`), and hands a chunk to the compiled kernels when a value
+does not fit the narrower integer column numpy would cast it to.
 """
 
 from __future__ import annotations
@@ -42,11 +42,11 @@ import logging
 import os
 import re
 import sys
-import types
 from pathlib import Path
 
 import numpy as np
 
+from driftproc._jit import KernelSet, wrap_i64
 from driftproc.errors import InputError, ParseError
 from driftproc.io.base import ReadResult, make_raw
 from driftproc.schema import KNOT_MS, Flag
@@ -67,7 +67,7 @@ NS_PER_S = 1_000_000_000
 DAY_NS = 86400 * NS_PER_S
 
 
-#: inputs up to this many bytes are parsed by the kernels run as plain Python, larger ones by
+#: up to this many bytes per process are parsed by the kernels run as plain Python, the rest by
 #: the same kernels compiled with numba (see "Two engines" in the module docstring).  Measured
 #: (docs/processing.md section 7): plain Python costs ~0.55 s of CPU per MB; importing numba and
 #: loading its cached kernels ~0.8-1.2 s per process, so the two cost the same near 1.5-2 MB.
@@ -80,62 +80,10 @@ log = logging.getLogger(__name__)
 
 
 # ----------------------------------------------------------------------------- kernels
-# The kernels are written once, in the subset of Python that numba compiles, and run in one
-# of two ways: as plain Python (the functions below, no numba import at all), or compiled by
-# numba.njit(cache=True) from the same code (built on first use by _jit_kernels).
-_KERNELS: list[tuple[str, str, dict]] = []
-
-
-def _kernel(name: str | None = None, **options):
-    """Register a function as a kernel (numba options for its compiled form).
-
-    ``name``: the name the compiled kernels call it by, when the plain-Python engine binds
-    that name to a faster equivalent written for CPython (tested equal on fuzzed input).
-    """
-
-    def deco(f):
-        _KERNELS.append((name or f.__name__, f.__name__, options))
-        return f
-
-    return deco
-
-
-def _wrap_i64(v):
-    """An integer reduced to int64 (two's complement), as numba's int64 arithmetic leaves it.
-
-    Plain Python integers do not overflow; applying this once to the result of a sum of
-    products gives the same value as wrapping at every step (arithmetic modulo 2**64).
-    """
-    if -(1 << 63) <= v < (1 << 63):
-        return v
-    return ((v + (1 << 63)) & ((1 << 64) - 1)) - (1 << 63)
-
-
-_JIT: dict | None = None
-
-
-def _jit_kernels() -> dict:
-    """The kernels compiled by numba (imported here: 0.5 s, plus ~0.5-1 s to load the cache).
-
-    Each kernel is rebuilt from its own code object over a copy of this module's globals in
-    which every other kernel name is bound to its compiled dispatcher, so the compiled
-    ``_scan`` calls compiled helpers while the module-level names stay plain Python.
-    """
-    global _JIT
-    if _JIT is None:
-        from numba import njit
-
-        g = dict(globals())
-        g["_wrap_i64"] = njit(inline="always")(lambda v: v)  # int64 arithmetic wraps already
-        for name, fname, options in _KERNELS:
-            f = globals()[fname]
-            clone = types.FunctionType(f.__code__, g, f.__name__, f.__defaults__, f.__closure__)
-            clone.__qualname__ = f.__qualname__
-            clone.__module__ = f.__module__
-            clone.__doc__ = f.__doc__
-            g[name] = njit(cache=True, **options)(clone)
-        _JIT = g
-    return _JIT
+# The kernels are written once, in the subset of Python that numba compiles, and run either as
+# plain Python (the functions below; numba not imported) or compiled (driftproc._jit).
+_K = KernelSet(globals())
+_kernel = _K.kernel
 
 
 @_kernel(inline="always")
@@ -190,7 +138,7 @@ def _parse_int(buf, a, b):
         if c < 48 or c > 57:
             return -1, False
         v = v * 10 + (c - 48)
-    return _wrap_i64(v), True
+    return wrap_i64(v), True
 
 
 @_kernel()
@@ -239,7 +187,7 @@ def _parse_coord(buf, a, b, ha, hb, is_lat):
     while i < b and 48 <= buf[i] <= 57:
         ip = ip * 10 + (buf[i] - 48)
         i += 1
-    ip = _wrap_i64(ip)
+    ip = wrap_i64(ip)
     if i == a:
         return np.nan, False
     fr = 0.0
@@ -802,7 +750,7 @@ def _parse_chunk(data: bytes, final: bool, ck_mode: int, counts: np.ndarray, eng
         else:
             counts += c
             return ep, used
-    jit = _jit_kernels()
+    jit = _K.compiled()
     buf = np.frombuffer(data, dtype=np.uint8)
     return _run_kernels(jit["_scan"], jit["_merge"], buf, final, ck_mode, counts, as_lists=False)
 
@@ -834,7 +782,7 @@ def _choose_engine(engine: str, nbytes: int) -> str:
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, not {engine!r}")
     if engine == "auto":
-        if _JIT is None and _python_bytes + nbytes <= PYTHON_MAX_BYTES:
+        if not _K.loaded and _python_bytes + nbytes <= PYTHON_MAX_BYTES:
             _python_bytes += nbytes
             return "python"
         return "numba"

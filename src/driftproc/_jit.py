@@ -1,0 +1,107 @@
+"""Kernels that run as plain Python on small inputs and compiled by numba on large ones.
+
+Importing numba costs ~0.5 s and loading a module's cached kernels on their first call
+another ~0.3-0.8 s (numba's registries, its extensions, a BLAS check that imports
+scipy.linalg), per process.  On a day's 1 Hz log a stage's kernels run in milliseconds as plain
+Python, so paying that fixed cost makes the everyday small file slower than a naive script.
+
+A :class:`KernelSet` keeps one source for both: the functions are written in the subset of
+Python that numba compiles and stay plain Python at module level (numba is not imported);
+:meth:`KernelSet.compiled` builds ``numba.njit(cache=True)`` versions on first use.  Each is
+rebuilt from the function's own code object over a copy of the module's globals in which the
+other kernels' names are bound to their compiled dispatchers, so a compiled kernel calls
+compiled helpers.  The numba cache works as for decorated functions (same file, same
+qualified name).
+
+Plain Python gives the same results as numba as long as the kernel's arithmetic is IEEE
+double or integer arithmetic that does not overflow int64 (see :func:`wrap_i64` for integers
+that may) and no narrowing cast overflows (numpy raises OverflowError where numba truncates:
+catch it and run the compiled kernel).  Feed plain-Python kernels ``bytes`` or lists rather
+than numpy integer arrays where small-integer arithmetic matters: numpy keeps ``uint8 - 48``
+in uint8, numba promotes it to int64.
+
+>>> ks = KernelSet(globals())
+>>> @ks.kernel()
+... def _twice(x):
+...     return 2 * x
+>>> _twice(21)
+42
+"""
+
+from __future__ import annotations
+
+import types
+from typing import Callable
+
+__all__ = ["KernelSet", "wrap_i64"]
+
+
+def wrap_i64(v: int) -> int:
+    """An integer reduced to int64 (two's complement), as numba's int64 arithmetic leaves it.
+
+    Plain Python integers do not overflow; applying this once to the result of a sum of
+    products gives the same value as wrapping at every step (arithmetic modulo 2**64).
+
+    >>> wrap_i64(2**63)
+    -9223372036854775808
+    >>> wrap_i64(-5)
+    -5
+    """
+    if -(1 << 63) <= v < (1 << 63):
+        return v
+    return ((v + (1 << 63)) & ((1 << 64) - 1)) - (1 << 63)
+
+
+class KernelSet:
+    """The kernels of one module, plain Python until :meth:`compiled` is asked for.
+
+    Parameters
+    ----------
+    module_globals : dict
+        ``globals()`` of the module that defines the kernels.
+    identity : sequence of str
+        Names of module-level helpers that are the identity in compiled code (e.g.
+        ``"wrap_i64"``: numba's int64 arithmetic wraps by itself).
+    """
+
+    def __init__(self, module_globals: dict, identity=("wrap_i64",)):
+        self._globals = module_globals
+        self._identity = tuple(identity)
+        self._registry: list[tuple[str, str, dict]] = []
+        self._compiled: dict | None = None
+
+    def kernel(self, name: str | None = None, **options) -> Callable:
+        """Register a function as a kernel; ``options`` go to ``numba.njit`` (``cache=True`` always).
+
+        ``name``: the name compiled kernels call it by, when plain Python binds that name to
+        a faster CPython equivalent (which must be tested equal).
+        """
+
+        def deco(f):
+            self._registry.append((name or f.__name__, f.__name__, options))
+            return f
+
+        return deco
+
+    @property
+    def loaded(self) -> bool:
+        """True once the compiled kernels have been built in this process."""
+        return self._compiled is not None
+
+    def compiled(self) -> dict:
+        """Name -> numba dispatcher of every kernel (imports numba on the first call)."""
+        if self._compiled is None:
+            from numba import njit
+
+            g = dict(self._globals)
+            for name in self._identity:
+                g[name] = njit(inline="always")(lambda v: v)
+            for name, fname, options in self._registry:
+                f = self._globals[fname]
+                clone = types.FunctionType(f.__code__, g, f.__name__, f.__defaults__, f.__closure__)
+                clone.__qualname__ = f.__qualname__
+                clone.__module__ = f.__module__
+                clone.__doc__ = f.__doc__
+                g[name] = njit(cache=True, **options)(clone)
+            self._compiled = {name: g[name] for name, _, _ in self._registry}
+        return self._compiled
