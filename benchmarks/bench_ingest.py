@@ -1,8 +1,11 @@
 """Benchmark: NMEA ingest (parse, QC, UTM, Parquet write) against pynmea2 line by line.
 
-Targets (issue 2): >= 100 MB/s on the 2-core machine, and >= 80x faster than
-pynmea2 reading the same file line by line into a DataFrame, both measured in
-this run.  Peak memory is measured in a child process (ru_maxrss).
+Target (issue 11): the whole ``driftproc -q ingest`` process on the 1,000,000-epoch file
+>= 30x faster than pynmea2 reading the same file line by line into a DataFrame, measured in
+the same run.  Printed: the whole command (``--repeat`` runs, median and range of wall and
+CPU time, peak RSS of that process), an in-process breakdown (imports and kernel load,
+parse+QC+UTM, Parquet write) with the NMEA reader on 1 and on 2 worker threads, the
+baseline, and the ratio.
 
 Usage::
 
@@ -14,8 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -38,7 +39,7 @@ def make_file(n_epochs: int) -> Path:
     return p
 
 
-def driftproc_ingest(path: Path, out: Path, repeat: int = 3) -> dict:
+def driftproc_ingest(path: Path, out: Path, repeat: int = 3, threads: int = 2) -> dict:
     """Ingest in a child process; returns wall time in-process and peak RSS."""
     code = f"""
 import time, json, resource
@@ -46,7 +47,8 @@ t0 = time.perf_counter()
 from driftproc.stages.ingest import ingest
 from driftproc.io.stagefile import write_stage
 import driftproc.io.nmea as _nm
-_nm.parse_nmea_bytes(b"$GPGGA,000000,0000.0,N,00000.0,E,1,08,1.0,0.0,M,0.0,M,,*4B\\r\\n")
+_nm.NUMBA_THREADS = {threads}
+_nm.parse_nmea_bytes(b"$GPGGA,000000,0000.0,N,00000.0,E,1,08,1.0,0.0,M,0.0,M,,*4B\\r\\n", engine="numba")
 t1b = time.perf_counter()  # loading the compiled kernels from numba's cache: a fixed cost per process
 best = None
 first = None
@@ -67,18 +69,23 @@ print(json.dumps({{"import_s": t1b - t0, "ingest_s": best[0], "write_s": best[1]
                   "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}))
 """
     # warm the numba cache once so compile time is not counted as throughput
-    subprocess.run([sys.executable, "-c", "import driftproc.io.nmea as m; m.parse_nmea_bytes(b'')"],
+    subprocess.run([sys.executable, "-c", "import driftproc.io.nmea as m; m.parse_nmea_bytes(b'', engine='numba')"],
                    check=True)
     r = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
-    d = json.loads(r.stdout.strip().splitlines()[-1])
-    # the whole command as a user types it: start-up, imports, kernel load, ingest, write, report
-    exe = Path(sys.executable).with_name("driftproc")
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "driftproc.cli.main"]
-    t = time.perf_counter()
-    subprocess.run(cmd + ["-q", "ingest", str(path), "-o", str(out), "--format", "nmea", "--overwrite"],
-                   check=True, capture_output=True)
-    d["process_wall_s"] = time.perf_counter() - t
-    return d
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def whole_command(path: Path, out: Path, repeat: int):
+    """The command as a user types it: start-up, imports, kernel load, ingest, write, report."""
+    sys.path.insert(0, str(HERE))
+    from _timing import Series, driftproc_cmd, run_child
+
+    cmd = driftproc_cmd() + ["-q", "ingest", str(path), "-o", str(out), "--format", "nmea", "--overwrite"]
+    run_child(cmd)  # page cache, .pyc, numba cache
+    s = Series()
+    for _ in range(repeat):
+        s.add(run_child(cmd))
+    return s
 
 
 def pynmea2_baseline(path: Path, fraction: float) -> dict:
@@ -122,27 +129,35 @@ def main(argv=None):
     ap.add_argument("--epochs", type=int, default=1_000_000)
     ap.add_argument("--quick", action="store_true", help="pynmea2 on 10 %% of the file, extrapolated")
     ap.add_argument("--repeat", type=int, default=3,
-                    help="ingest runs in one process; the fastest is reported, and the first too")
+                    help="whole-command runs (median and range), and ingest runs in one process")
+    ap.add_argument("--no-threads", action="store_true", help="skip the 1-thread in-process run")
     args = ap.parse_args(argv)
+    sys.path.insert(0, str(HERE))
+    from _timing import load
+
     path = make_file(args.epochs)
     size_mb = path.stat().st_size / 1e6
+    print(f"before: {load()}")
     with tempfile.TemporaryDirectory() as td:
-        d = driftproc_ingest(path, Path(td) / "ingest.parquet", args.repeat)
-    work = d["ingest_s"] + d["write_s"]
+        out = Path(td) / "ingest.parquet"
+        whole = whole_command(path, out, args.repeat)
+        runs = {n: driftproc_ingest(path, out, args.repeat, threads=n) for n in ((2,) if args.no_threads else (2, 1))}
+    d = runs[2]
     print(f"file: {path.name}, {size_mb:.1f} MB, {d['rows']} epochs ({d['kept']} kept, {d['bad']} bad lines)")
-    print(f"driftproc ingest: parse+QC+UTM {d['ingest_s']:.2f} s, Parquet write {d['write_s']:.2f} s "
-          f"-> {size_mb / work:.0f} MB/s (imports + kernel load {d['import_s']:.2f} s)")
-    print(f"  whole `driftproc ingest` command: {d['process_wall_s']:.2f} s -> {size_mb / d['process_wall_s']:.0f} MB/s")
-    fw = d["first_ingest_s"] + d["first_write_s"]
-    print(f"  (fastest of {args.repeat} in one process; the first: {fw:.2f} s -> {size_mb / fw:.0f} MB/s)")
-    print(f"peak memory (RSS) {d['maxrss_mb']:.0f} MB for a {size_mb:.0f} MB input")
+    print(f"whole `driftproc -q ingest` ({args.repeat} runs, median (min-max)): {whole.text()}")
+    for n, r in runs.items():
+        work = r["ingest_s"] + r["write_s"]
+        print(f"  in-process, NMEA reader on {n} thread(s): imports + kernel load {r['import_s']:.2f} s, "
+              f"parse+QC+UTM {r['ingest_s']:.2f} s, Parquet write {r['write_s']:.2f} s -> {size_mb / work:.0f} MB/s "
+              f"(fastest of {args.repeat}; peak RSS {r['maxrss_mb']:.0f} MB)")
     frac = 0.1 if args.quick else 1.0
     b = pynmea2_baseline(path, frac)
     base = b["extrapolated_s"]
     note = "" if frac == 1.0 else f" (measured on {b['bytes'] / 1e6:.0f} MB, extrapolated)"
     print(f"pynmea2 line by line -> DataFrame: {base:.1f} s{note} -> {size_mb / base:.1f} MB/s")
-    print(f"ratio (pynmea2 / driftproc, in-process work): {base / work:.0f}x (first run {base / fw:.0f}x); "
-          f"whole `driftproc ingest` command: {base / d['process_wall_s']:.0f}x")
+    print(f"ratio pynmea2 / whole `driftproc ingest` (median): {base / whole.wall[0]:.1f}x (target >= 30x; "
+          f"range {base / whole.wall[2]:.1f}-{base / whole.wall[1]:.1f}x)")
+    print(f"after: {load()}")
     return 0
 
 

@@ -12,8 +12,11 @@ second, ~2 M lines, ~142 MB, 0.5 % corrupt lines, written by
 4. Butterworth 5th order 0.05 Hz zero-phase per segment, write ``filtered.parquet``;
 5. centred-difference velocity and acceleration per segment, write ``velocity.parquet``.
 
-`driftproc run` is timed as a command, start-up and summary included, without the
-figure (the baseline draws none; the time with the figure is printed too).
+`driftproc run` is timed as a whole command (start-up and summary included; median and range
+of ``--repeat`` runs, CPU time and peak RSS of the process) with its figure (the target of
+issue 11), without it, and with ``--keep-stages`` (every stage file, as the baseline writes;
+by default `run` writes velocity.parquet and the summary).  ``--memory-scan`` runs it on
+several sizes and fits peak RSS against the number of epochs.
 The baseline is the script a scientist would write first: ``pynmea2.parse``
 line by line, pandas for the table, ``resample``/``interpolate`` for gaps,
 ``groupby(...).apply`` with ``scipy.signal.sosfiltfilt`` and ``np.gradient``.
@@ -34,7 +37,6 @@ import argparse
 import datetime as dt
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -172,13 +174,30 @@ def baseline(path: Path, out: Path, max_lines: int | None) -> dict:
 
 
 # ----------------------------------------------------------------------------- driftproc
-def driftproc_run(path: Path, out: Path, figure: bool = True) -> float:
-    exe = Path(sys.executable).with_name("driftproc")
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "driftproc.cli.main"]
-    t = time.perf_counter()
-    subprocess.run([*cmd, "-q", "run", str(path), "-o", str(out), "--overwrite", "--no-progress",
-                    "--figure" if figure else "--no-figure"], check=True, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - t
+def driftproc_run(path: Path, out: Path, figure: bool = True, keep_stages: bool = False):
+    """One whole ``driftproc -q run`` process: wall, CPU and peak RSS (os.wait4)."""
+    sys.path.insert(0, str(HERE))
+    from _timing import driftproc_cmd, run_child
+
+    return run_child([*driftproc_cmd(), "-q", "run", str(path), "-o", str(out), "--overwrite", "--no-progress",
+                      "--figure" if figure else "--no-figure", *(["--keep-stages"] if keep_stages else [])])
+
+
+def memory_scan(sizes: list[int], tmp: Path) -> None:
+    """Peak RSS of `driftproc run` (figure, default outputs) against the number of epochs."""
+    import numpy as np
+
+    pts = []
+    for n in sizes:
+        p = ensure_file(n)
+        s = driftproc_run(p, tmp / f"mem{n}")
+        pts.append((n, s.maxrss_mb))
+        print(f"  {n:>9,} epochs: peak RSS {s.maxrss_mb:6.0f} MB, wall {s.wall_s:.1f} s")
+    if len(pts) >= 2:
+        x, y = np.array(pts, float).T
+        slope, icpt = np.polyfit(x, y, 1)
+        print(f"  linear fit: {icpt:.0f} MB + {slope * 1e6:.0f} MB per million epochs "
+              f"({slope * 1048576:.0f} bytes per epoch)")
 
 
 def main(argv=None) -> int:
@@ -187,26 +206,39 @@ def main(argv=None) -> int:
     ap.add_argument("--baseline-lines", type=int, default=300_000,
                     help="lines the baseline parses; its time is extrapolated to the file (default 300000)")
     ap.add_argument("--full-baseline", action="store_true", help="run the baseline on the whole file")
-    ap.add_argument("--repeat", type=int, default=1, help="driftproc runs (the fastest is reported)")
+    ap.add_argument("--repeat", type=int, default=3, help="driftproc runs of each kind (median and range)")
+    ap.add_argument("--memory-scan", type=str, default=None,
+                    help="comma-separated epoch counts: peak RSS of `run` at each (e.g. 100000,300000,1000000)")
     args = ap.parse_args(argv)
+    sys.path.insert(0, str(HERE))
+    from _timing import Series, load
 
     path = ensure_file(args.epochs)
     total_lines = count_lines(path)
     tmp = Path(tempfile.mkdtemp(prefix="bench_run_"))
+    print(f"before: {load()}")
+    kinds = {"figure": dict(figure=True), "no figure": dict(figure=False),
+             "figure, --keep-stages": dict(figure=True, keep_stages=True)}
+    res = {k: Series() for k in kinds}
     try:
-        ours_fig = min(driftproc_run(path, tmp / f"dpf{i}") for i in range(args.repeat))
-        ours = min(driftproc_run(path, tmp / f"dp{i}", figure=False) for i in range(args.repeat))
+        driftproc_run(path, tmp / "warm")  # page cache, numba cache
+        for i in range(args.repeat):
+            for k, kw in kinds.items():
+                res[k].add(driftproc_run(path, tmp / f"dp{i}", **kw))
         (tmp / "base").mkdir()
         lines = None if args.full_baseline else min(args.baseline_lines, total_lines)
         b = baseline(path, tmp / "base", lines)
         base_measured = sum(v for k, v in b.items() if k not in ("lines", "rows"))
         scale = total_lines / b["lines"]
         base = base_measured * scale
+        if args.memory_scan:
+            print("peak memory of `driftproc run` against the input:")
+            memory_scan([int(x) for x in args.memory_scan.split(",")], tmp)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     print(f"file: {path.name}: {args.epochs:,} epochs, {total_lines:,} lines, {os.path.getsize(path) / 1e6:.0f} MB")
-    print(f"driftproc run (all stages, all Parquet files, summary; --no-figure): {ours:8.2f} s")
-    print(f"driftproc run with the trajectory figure:                          {ours_fig:8.2f} s")
+    for k, s in res.items():
+        print(f"driftproc -q run ({k}; {args.repeat} runs, median (min-max)): {s.text()}")
     steps = ", ".join(f"{k} {v:.1f} s" for k, v in b.items() if k not in ("lines", "rows"))
     if scale > 1.0:
         print(f"baseline pynmea2 + pandas + scipy on {b['lines']:,} of {total_lines:,} lines: "
@@ -214,8 +246,11 @@ def main(argv=None) -> int:
         print(f"baseline extrapolated to the whole file (x{scale:.2f}, linear in lines): {base:8.2f} s")
     else:
         print(f"baseline pynmea2 + pandas + scipy, whole file: {base:8.2f} s ({steps})")
-    print(f"ratio baseline / driftproc (same steps, no figure): {base / ours:.1f}x (target >= 50x); "
-          f"with the figure {base / ours_fig:.1f}x")
+    fig, keep = res["figure"], res["figure, --keep-stages"]
+    print(f"ratio baseline / driftproc run with the figure (medians): {base / fig.wall[0]:.1f}x (target >= 25x; "
+          f"range {base / fig.wall[2]:.1f}-{base / fig.wall[1]:.1f}x); writing every stage file as the baseline "
+          f"does (--keep-stages): {base / keep.wall[0]:.1f}x")
+    print(f"after: {load()}")
     return 0
 
 

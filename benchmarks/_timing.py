@@ -1,0 +1,74 @@
+"""Whole-process measurements shared by the benchmarks: wall, CPU and peak memory of one child.
+
+The machine is shared, so every benchmark repeats and prints the median and the range, and
+the load average; CPU time (user + sys of the child) moves less with the load than wall time.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+@dataclass
+class Sample:
+    wall_s: float
+    cpu_s: float
+    maxrss_mb: float
+
+
+@dataclass
+class Series:
+    samples: list[Sample] = field(default_factory=list)
+
+    def add(self, s: Sample) -> None:
+        self.samples.append(s)
+
+    def _stat(self, attr: str) -> tuple[float, float, float]:
+        xs = [getattr(s, attr) for s in self.samples]
+        return statistics.median(xs), min(xs), max(xs)
+
+    @property
+    def wall(self):
+        return self._stat("wall_s")
+
+    @property
+    def cpu(self):
+        return self._stat("cpu_s")
+
+    @property
+    def rss(self):
+        return self._stat("maxrss_mb")
+
+    def text(self) -> str:
+        w, c, r = self.wall, self.cpu, self.rss
+        return (f"wall {w[0]:6.2f} s ({w[1]:.2f}-{w[2]:.2f}), CPU {c[0]:6.2f} s ({c[1]:.2f}-{c[2]:.2f}), "
+              f"peak RSS {r[0]:5.0f} MB")
+
+
+def run_child(cmd: list[str], env: dict | None = None) -> Sample:
+    """Run one command to completion; its own rusage (os.wait4), not all children's."""
+    t = time.perf_counter()
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    _, status, ru = os.wait4(p.pid, 0)
+    wall = time.perf_counter() - t
+    err = p.stderr.read().decode(errors="replace") if p.stderr else ""
+    p.returncode = os.waitstatus_to_exitcode(status)
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} exited {p.returncode}: {err[-2000:]}")
+    return Sample(wall, ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024)
+
+
+def driftproc_cmd() -> list[str]:
+    exe = Path(sys.executable).with_name("driftproc")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "driftproc.cli.main"]
+
+
+def load() -> str:
+    a = os.getloadavg()
+    return f"load average {a[0]:.1f} (1 min) {a[1]:.1f} (5 min) on {os.cpu_count()} cores"
