@@ -48,7 +48,8 @@ import functools
 import math
 
 import numpy as np
-from numba import njit
+
+from driftproc._jit import KernelSet
 
 __all__ = [
     "butter_lowpass",
@@ -62,6 +63,21 @@ __all__ = [
 
 #: fraction of the zero-phase impulse response's absolute area allowed beyond the settling time
 SETTLE_TOL = 0.01
+#: up to this many samples (rows x columns, padding included) the filter kernels run as plain
+#: Python: ~10 us of CPU per sample against ~1 s per process to import numba and load its kernels
+PYTHON_MAX_SAMPLES = 30_000
+
+# the kernels below run as plain Python on small inputs and compiled by numba on large ones
+# (driftproc._jit; the results are bit-identical)
+_K = KernelSet(globals())
+
+
+def _filtfilt(x, starts, stops, sos, zi, padlen, detrend):
+    """:func:`_filtfilt_segments`, as plain Python when small and numba is not loaded yet."""
+    n = x.shape[0] * x.shape[1] + 2 * padlen * starts.size * x.shape[1]
+    if n <= PYTHON_MAX_SAMPLES and not _K.loaded:
+        return _filtfilt_segments(x, starts, stops, sos, zi, padlen, detrend)
+    return _K.compiled()["_filtfilt_segments"](x, starts, stops, sos, zi, padlen, detrend)
 
 
 def _check_design(cutoff_hz: float, fs_hz: float, order: int) -> None:
@@ -125,7 +141,7 @@ def _zi(cutoff_hz: float, fs_hz: float, order: int) -> np.ndarray:
     return zi
 
 
-@njit(cache=True)
+@_K.kernel()
 def _pass(sos, zi, buf, n):  # pragma: no cover - compiled
     """One forward pass of the SOS cascade over buf[:n], in place, from steady state for buf[0]."""
     ns = sos.shape[0]
@@ -145,7 +161,7 @@ def _pass(sos, zi, buf, n):  # pragma: no cover - compiled
         buf[i] = v
 
 
-@njit(cache=True)
+@_K.kernel()
 def _filtfilt_segments(x, starts, stops, sos, zi, padlen, detrend):  # pragma: no cover - compiled
     """Forward-backward SOS filter of the rows [starts[q], stops[q]) of every column of x.
 
@@ -221,7 +237,7 @@ def _settling(cutoff_hz: float, fs_hz: float, order: int, tol: float) -> int:
     x = np.zeros((2 * half + 1, 1))
     x[half] = 1.0
     one = np.array([0], np.int64)
-    y = _filtfilt_segments(x, one, one + x.shape[0], sos, _zi(cutoff_hz, fs_hz, order), 0, False)
+    y = _filtfilt(x, one, one + x.shape[0], sos, _zi(cutoff_hz, fs_hz, order), 0, False)
     h = np.abs(y[half:, 0])  # one side, lag 0..half
     tail = np.cumsum(h[::-1])[::-1]  # tail[k] = sum_{j>=k} |h_j| on one side
     total = 2.0 * tail[0] - h[0]
@@ -347,7 +363,7 @@ def butter_lowpass(x, *, cutoff_hz: float, fs_hz: float, order: int = 5, padlen:
     shape = xm.shape
     x2 = np.ascontiguousarray(xm.reshape(n, -1))
     key = (float(cutoff_hz), float(fs_hz), int(order))
-    y = _filtfilt_segments(x2, np.array([0], np.int64), np.array([n], np.int64), _sos(*key), _zi(*key), padlen, True)
+    y = _filtfilt(x2, np.array([0], np.int64), np.array([n], np.int64), _sos(*key), _zi(*key), padlen, True)
     return np.moveaxis(y.reshape(shape), 0, axis)
 
 
@@ -496,7 +512,7 @@ def lowpass(
         sa = np.array([a for a, _ in segs], np.int64)
         sb = np.array([b for _, b in segs], np.int64)
         key = (float(cutoff_hz), float(fs), int(order))
-        y = _filtfilt_segments(np.ascontiguousarray(vals), sa, sb, _sos(*key), _zi(*key), settle_by_fs[fs], True)
+        y = _filtfilt(np.ascontiguousarray(vals), sa, sb, _sos(*key), _zi(*key), settle_by_fs[fs], True)
         rows = np.concatenate([np.arange(a, b) for a, b in segs])
         out_vals[rows] = y[rows]
     if dropped:
