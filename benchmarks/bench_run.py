@@ -217,8 +217,8 @@ def main(argv=None) -> int:
     total_lines = count_lines(path)
     tmp = Path(tempfile.mkdtemp(prefix="bench_run_"))
     print(f"before: {load()}")
-    kinds = {"figure": dict(figure=True), "no figure": dict(figure=False),
-             "figure, --keep-stages": dict(figure=True, keep_stages=True)}
+    kinds = {"figure": {"figure": True}, "no figure": {"figure": False},
+             "figure, --keep-stages": {"figure": True, "keep_stages": True}}
     res = {k: Series() for k in kinds}
     try:
         driftproc_run(path, tmp / "warm")  # page cache, numba cache

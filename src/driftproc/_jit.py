@@ -31,7 +31,7 @@ in uint8, numba promotes it to int64.
 from __future__ import annotations
 
 import types
-from typing import Callable
+from collections.abc import Callable
 
 __all__ = ["KernelSet", "wrap_i64"]
 

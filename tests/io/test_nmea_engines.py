@@ -97,7 +97,7 @@ def test_engines_agree_on_real_logs():
 
 def test_read_nmea_engines_agree_across_chunks(tmp_path):
     """A file read in many small chunks (boundary merging) by both engines, and in one chunk."""
-    src = sorted((REPO / "sample_data" / "deployments").rglob("*.nmea"))[0]
+    src = min((REPO / "sample_data" / "deployments").rglob("*.nmea"))
     p = tmp_path / "d.nmea"
     p.write_bytes(src.read_bytes()[:200_000])
     ref = nmea.read_nmea(p, engine="numba")
@@ -126,7 +126,7 @@ def test_auto_engine_threshold(monkeypatch):
 def test_xor_fold_is_the_byte_xor():
     """The plain-Python body scan's checksum fold equals the byte-wise XOR for all lengths."""
     rng = np.random.default_rng(0)
-    for n in range(0, 90):
+    for n in range(90):
         body = bytes(rng.integers(32, 127, n, dtype=np.uint8).tolist()).replace(b"$", b"a").replace(b"*", b"b")
         fpos_a, fpos_b = [0] * 40, [0] * 40
         got = nmea._body(body + b"*00", 0, n + 3, fpos_a)

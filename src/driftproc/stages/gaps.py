@@ -30,6 +30,7 @@ and to walk a table segment by segment (:func:`segment_bounds`).
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -459,15 +460,15 @@ def fill_gaps(
     names = pd.unique(df["drifter"])
 
     src_parts, time_parts, seg_parts, pos_parts, interp_parts = [], [], [], [], []
-    report = {"max_gap_s": float(max_gap_s), "method": method, "drifters": {}}
-    all_pos = df[pos_cols].to_numpy(dtype=float) if pos_cols else None
+    report: dict[str, Any] = {"max_gap_s": float(max_gap_s), "method": method, "drifters": {}}
+    all_pos = df[pos_cols].to_numpy(dtype=float) if pos_cols else np.empty((len(df), 0))
     bounds = np.flatnonzero(np.diff(codes)) + 1 if len(codes) else np.empty(0, np.int64)
     block_a = np.r_[0, bounds] if len(codes) else np.empty(0, np.int64)
     block_b = np.r_[bounds, len(codes)] if len(codes) else np.empty(0, np.int64)
     for code, name in enumerate(names):
         a_, b_ = int(block_a[code]), int(block_b[code])  # drifters are contiguous (validated)
         rows = a_ + np.flatnonzero(use[a_:b_])
-        rec = {
+        rec: dict[str, Any] = {
             "fixes": int(b_ - a_),
             "usable": int(rows.size),
             "rejected": int((b_ - a_) - rows.size),
@@ -537,7 +538,7 @@ def fill_gaps(
         time_out = np.concatenate(time_parts)
         seg = np.concatenate(seg_parts)
         interp = np.concatenate(interp_parts)
-        pos = np.concatenate(pos_parts) if pos_cols else None
+        pos = np.concatenate(pos_parts) if pos_cols else np.empty((len(src), 0))
     else:
         src = np.empty(0, np.int64)
         time_out = np.empty(0, np.int64)
