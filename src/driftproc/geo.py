@@ -12,7 +12,8 @@ import functools
 
 import numpy as np
 
-__all__ = ["utm_zone", "utm_epsg", "project", "unproject", "quantisation_m"]
+__all__ = ["utm_zone", "utm_epsg", "project", "unproject", "quantisation_m", "meridional_radius_m",
+           "prime_vertical_radius_m", "WGS84_A_M", "WGS84_F"]
 
 
 def utm_zone(lat: float, lon: float) -> int:
@@ -104,24 +105,68 @@ def unproject(easting, northing, epsg: int):
     return np.asarray(lat), np.asarray(lon)
 
 
-def quantisation_m(lat_deg: float, step_arcmin: float = 1e-4) -> tuple[float, float]:
-    """Ground size of a latitude/longitude step at a latitude, on the WGS84 ellipsoid.
+#: WGS84 semi-major axis (m)
+WGS84_A_M = 6378137.0
+#: WGS84 flattening
+WGS84_F = 1.0 / 298.257223563
+_E2 = WGS84_F * (2.0 - WGS84_F)
 
-    Returns ``(east_m, north_m)``: ``step * N cos(phi)`` and ``step * M`` with the
-    prime-vertical radius N and meridional radius M.  The paper's datalogger
-    (0.0001 arc-minute) gives 0.16 m east and 0.19 m north at 32 S (§4).
 
-    >>> e, n = quantisation_m(-32.0)
-    >>> round(e, 2), round(n, 2)
-    (0.16, 0.18)
+def meridional_radius_m(lat_deg):
+    """WGS84 meridional radius of curvature ``M = a (1 - e^2) / (1 - e^2 sin^2 phi)^(3/2)`` (m).
+
+    >>> round(float(meridional_radius_m(0.0)), 1)
+    6335439.3
     """
-    a = 6378137.0
-    f = 1 / 298.257223563
-    e2 = f * (2 - f)
-    phi = np.radians(lat_deg)
-    s = np.sin(phi)
-    w = np.sqrt(1 - e2 * s * s)
-    n_rad = a / w
-    m_rad = a * (1 - e2) / w**3
-    step = np.radians(step_arcmin / 60.0)
-    return float(step * n_rad * np.cos(phi)), float(step * m_rad)
+    s = np.sin(np.radians(np.asarray(lat_deg, dtype=float)))
+    return WGS84_A_M * (1.0 - _E2) / (1.0 - _E2 * s * s) ** 1.5
+
+
+def prime_vertical_radius_m(lat_deg):
+    """WGS84 prime-vertical radius of curvature ``N = a / sqrt(1 - e^2 sin^2 phi)`` (m).
+
+    >>> float(prime_vertical_radius_m(0.0))
+    6378137.0
+    """
+    s = np.sin(np.radians(np.asarray(lat_deg, dtype=float)))
+    return WGS84_A_M / np.sqrt(1.0 - _E2 * s * s)
+
+
+def quantisation_m(lat_deg: float, *, resolution_arcmin: float = 1e-4) -> tuple[float, float]:
+    """Ground size of one datalogger step in latitude and longitude (paper section 4).
+
+    ``dq_east = N(phi) cos(phi) dlambda``, ``dq_north = M(phi) dphi``, with
+    ``dphi = dlambda = resolution_arcmin / 60`` degrees in radians and ``M``,
+    ``N`` the WGS84 meridional and prime-vertical radii (checked against
+    pyproj's geodesic distances in the tests).
+
+    Parameters
+    ----------
+    lat_deg : float
+        Latitude (degrees north).
+    resolution_arcmin : float
+        Logged resolution (minutes of arc); the paper's logger keeps 0.0001'.
+
+    Returns
+    -------
+    (float, float)
+        Easting and northing quantum (m).
+
+    Examples
+    --------
+    At 32 S one 0.0001' step is 0.1575 m of easting and 0.1848 m of northing.
+    The paper's "approximately 0.16 m ... and 0.19 m" (section 4) is the
+    nautical-mile rule (0.0001' of latitude = 0.1852 m) rounded up; 0.18 and
+    0.185 are the same 0.1848 m at two and three decimals.
+
+    >>> [round(q, 4) for q in quantisation_m(-32.0)]
+    [0.1575, 0.1848]
+    """
+    if not np.isfinite(lat_deg) or abs(lat_deg) > 90:
+        raise ValueError(f"lat_deg must be a latitude in [-90, 90], got {lat_deg!r}")
+    if not (np.isfinite(resolution_arcmin) and resolution_arcmin > 0):
+        raise ValueError(f"resolution_arcmin must be positive, got {resolution_arcmin!r}")
+    dang = np.radians(resolution_arcmin / 60.0)
+    east = float(prime_vertical_radius_m(lat_deg) * np.cos(np.radians(lat_deg)) * dang)
+    north = float(meridional_radius_m(lat_deg) * dang)
+    return east, north

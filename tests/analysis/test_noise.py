@@ -14,6 +14,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from driftproc import geo
+from driftproc.analysis import error_budget as eb
 from driftproc.analysis import noise as nz
 from driftproc.errors import AnalysisError, SchemaError
 from driftproc.schema import Flag
@@ -60,21 +62,21 @@ def test_velocity_fde_matches_closed_form():
     f = np.linspace(1e-4, 2.0, 500)
     for dt in (1.0, 0.25):
         w = 2 * np.pi * f * dt
-        np.testing.assert_allclose(nz.fde_coefficient_velocity(f, dt_s=dt), 1 - np.sin(w) / w, atol=1e-14)
-    assert nz.fde_coefficient_velocity(0.0, dt_s=1.0) == 0.0
-    np.testing.assert_allclose(nz.fde_coefficient_velocity(0.5, dt_s=1.0), 1.0, atol=1e-15)
+        np.testing.assert_allclose(eb.fde_coefficient_velocity(f, dt_s=dt), 1 - np.sin(w) / w, atol=1e-14)
+    assert eb.fde_coefficient_velocity(0.0, dt_s=1.0) == 0.0
+    np.testing.assert_allclose(eb.fde_coefficient_velocity(0.5, dt_s=1.0), 1.0, atol=1e-15)
 
 
 def test_acceleration_fde_matches_closed_form():
     """Eq. 44 as printed, 1 - (sin w / w)^2 with w = 2 pi f dt; and the three-point variant."""
     f = np.linspace(1e-4, 0.5, 300)
     w = 2 * np.pi * f * 1.0
-    np.testing.assert_allclose(nz.fde_coefficient_acceleration(f, dt_s=1.0), 1 - (np.sin(w) / w) ** 2, atol=1e-14)
+    np.testing.assert_allclose(eb.fde_coefficient_acceleration(f, dt_s=1.0), 1 - (np.sin(w) / w) ** 2, atol=1e-14)
     w2 = np.pi * f
-    np.testing.assert_allclose(nz.fde_coefficient_acceleration(f, dt_s=1.0, stencil="three_point"),
+    np.testing.assert_allclose(eb.fde_coefficient_acceleration(f, dt_s=1.0, stencil="three_point"),
                                1 - (np.sin(w2) / w2) ** 2, atol=1e-14)
     with pytest.raises(ValueError, match="stencil"):
-        nz.fde_coefficient_acceleration(f, dt_s=1.0, stencil="five_point")
+        eb.fde_coefficient_acceleration(f, dt_s=1.0, stencil="five_point")
 
 
 def test_fde_coefficients_are_the_stencils_transfer_error():
@@ -86,17 +88,17 @@ def test_fde_coefficients_are_the_stencils_transfer_error():
     h = np.zeros(n)
     h[1], h[-1] = -1 / (2 * dt), 1 / (2 * dt)           # y[k] = (x[k+1] - x[k-1]) / 2dt
     hu = np.fft.rfft(h)[1:]
-    np.testing.assert_allclose(1 - (hu / (1j * w)).real, nz.fde_coefficient_velocity(f, dt_s=dt), atol=1e-12)
+    np.testing.assert_allclose(1 - (hu / (1j * w)).real, eb.fde_coefficient_velocity(f, dt_s=dt), atol=1e-12)
     h3 = np.zeros(n)
     h3[0], h3[1], h3[-1] = -2 / dt**2, 1 / dt**2, 1 / dt**2  # three-point second difference (eq. 42)
     ha = np.fft.rfft(h3)[1:]
     np.testing.assert_allclose(1 - (ha / -(w**2)).real,
-                               nz.fde_coefficient_acceleration(f, dt_s=dt, stencil="three_point"), atol=1e-10)
+                               eb.fde_coefficient_acceleration(f, dt_s=dt, stencil="three_point"), atol=1e-10)
     h5 = np.zeros(n)
     h5[0], h5[2], h5[-2] = -2 / (2 * dt) ** 2, 1 / (2 * dt) ** 2, 1 / (2 * dt) ** 2  # centred difference twice
     hp = np.fft.rfft(h5)[1:]
     np.testing.assert_allclose(1 - (hp / -(w**2)).real,
-                               nz.fde_coefficient_acceleration(f, dt_s=dt, stencil="paper"), atol=1e-10)
+                               eb.fde_coefficient_acceleration(f, dt_s=dt, stencil="paper"), atol=1e-10)
 
 
 def test_centred_difference_of_a_sine_is_reduced_by_one_minus_cu():
@@ -106,18 +108,18 @@ def test_centred_difference_of_a_sine_is_reduced_by_one_minus_cu():
     x = np.sin(2 * np.pi * f0 * t)
     u = (x[2:] - x[:-2]) / (2 * dt)
     amp = np.max(np.abs(u))
-    expect = 2 * np.pi * f0 * (1 - nz.fde_coefficient_velocity(f0, dt_s=dt))
+    expect = 2 * np.pi * f0 * (1 - eb.fde_coefficient_velocity(f0, dt_s=dt))
     np.testing.assert_allclose(amp, expect, rtol=2e-3)
 
 
 # ----------------------------------------------------------------------------- eq. 45
 def test_snr_bound_hand_computation():
     """|Z|^2 = 100, |E|^2 = 4, C = 0.2: 100 / (0.2*10 + 2)^2 = 6.25; |Z|^2 = 9, |E|^2 = 1, C = 1: 9 / 16."""
-    np.testing.assert_allclose(nz.snr_bound([100.0, 9.0], [4.0, 1.0], [0.2, 1.0]), [6.25, 9 / 16], rtol=1e-15)
+    np.testing.assert_allclose(eb.snr_bound([100.0, 9.0], [4.0, 1.0], [0.2, 1.0]), [6.25, 9 / 16], rtol=1e-15)
     # the sign of C does not matter (|C Z|)
-    np.testing.assert_allclose(nz.snr_bound(100.0, 4.0, -0.2), 6.25)
+    np.testing.assert_allclose(eb.snr_bound(100.0, 4.0, -0.2), 6.25)
     with pytest.raises(ValueError, match="non-negative"):
-        nz.snr_bound(-1.0, 1.0, 0.1)
+        eb.snr_bound(-1.0, 1.0, 0.1)
 
 
 @settings(max_examples=200, deadline=None)
@@ -131,7 +133,7 @@ def test_snr_bound_is_a_lower_bound(zr, zi, er, ei, c):
     if abs(z) < 1e-6 or abs(c * z - e) < 1e-6:
         return
     exact = abs(z) ** 2 / abs(c * z - e) ** 2
-    bound = float(nz.snr_bound(abs(z) ** 2, abs(e) ** 2, c))
+    bound = float(eb.snr_bound(abs(z) ** 2, abs(e) ** 2, c))
     assert bound <= exact * (1 + 1e-9)
 
 
@@ -139,10 +141,10 @@ def test_snr_bound_is_a_lower_bound(zr, zi, er, ei, c):
 def test_cutoff_power_law_is_exact():
     """R = (0.05 / f)^2 crosses 1 at 0.05 Hz; log-log interpolation is exact for a power law."""
     f = np.geomspace(0.004, 0.5, 40)
-    c = nz.resolvable_cutoff(f, (0.05 / f) ** 2, threshold=1.0)
+    c = eb.resolvable_cutoff(f, (0.05 / f) ** 2, threshold=1.0)
     np.testing.assert_allclose(c.cutoff_hz, 0.05, rtol=1e-12)
     assert c.rule == "first_downcrossing" and not c.rises_again
-    c4 = nz.resolvable_cutoff(f, (0.05 / f) ** 2, threshold=4.0)
+    c4 = eb.resolvable_cutoff(f, (0.05 / f) ** 2, threshold=4.0)
     np.testing.assert_allclose(c4.cutoff_hz, 0.025, rtol=1e-12)
 
 
@@ -150,7 +152,7 @@ def test_cutoff_several_crossings_takes_first_downcrossing():
     """Above 1 up to 0.03 Hz, below to 0.08 Hz, above again (a wave band): the first down-crossing."""
     f = np.array([0.01, 0.02, 0.03, 0.04, 0.06, 0.08, 0.10, 0.12])
     r = np.array([9.0, 5.0, 2.0, 0.5, 0.3, 0.9, 3.0, 0.2])
-    c = nz.resolvable_cutoff(f, r)
+    c = eb.resolvable_cutoff(f, r)
     lo = np.exp(np.log(0.03) + (0 - np.log(2.0)) * (np.log(0.04) - np.log(0.03)) / (np.log(0.5) - np.log(2.0)))
     np.testing.assert_allclose(c.cutoff_hz, lo, rtol=1e-12)
     assert c.rises_again
@@ -160,15 +162,15 @@ def test_cutoff_several_crossings_takes_first_downcrossing():
 
 def test_cutoff_edge_cases():
     f = np.array([0.01, 0.02, 0.04])
-    never = nz.resolvable_cutoff(f, [5.0, 4.0, 3.0])
+    never = eb.resolvable_cutoff(f, [5.0, 4.0, 3.0])
     assert never.rule == "never_below" and never.cutoff_hz == 0.04
-    low = nz.resolvable_cutoff(f, [0.5, 2.0, 0.1])
+    low = eb.resolvable_cutoff(f, [0.5, 2.0, 0.1])
     assert low.rule == "below_at_lowest" and np.isnan(low.cutoff_hz) and low.rises_again
     # non-finite ratios (zero error power, 0/0) are ignored
-    c = nz.resolvable_cutoff([0.01, 0.02, 0.03, 0.04], [np.nan, 4.0, np.inf, 0.25])
+    c = eb.resolvable_cutoff([0.01, 0.02, 0.03, 0.04], [np.nan, 4.0, np.inf, 0.25])
     np.testing.assert_allclose(c.cutoff_hz, np.exp(np.log(0.02) + 0.5 * np.log(2)), rtol=1e-12)
     with pytest.raises(AnalysisError):
-        nz.resolvable_cutoff([0.1], [np.nan])
+        eb.resolvable_cutoff([0.1], [np.nan])
 
 
 # ----------------------------------------------------------------------------- quantisation
@@ -177,7 +179,7 @@ def test_quantisation_reproduces_paper_at_32S():
 
     The WGS84 radii give 0.157 m and 0.185 m; the paper's 0.19 is 0.185 rounded up.
     """
-    e, n = nz.quantisation_m(-32.0)
+    e, n = geo.quantisation_m(-32.0)
     assert round(e, 2) == 0.16
     np.testing.assert_allclose(n, 0.19, rtol=0.03)
     np.testing.assert_allclose(n, 1852.0 * 1e-4, rtol=3e-3)  # a minute of latitude ~ a nautical mile
@@ -190,7 +192,7 @@ def test_quantisation_against_geodesic_distances():
     g = Geod(ellps="WGS84")
     d = 1e-4 / 60
     for lat in (-32.0, 0.0, 45.87, 60.37):
-        e, n = nz.quantisation_m(lat, resolution_arcmin=1e-4)
+        e, n = geo.quantisation_m(lat, resolution_arcmin=1e-4)
         _, _, de = g.inv(115.0, lat, 115.0 + d, lat)
         _, _, dn = g.inv(115.0, lat - d / 2, 115.0, lat + d / 2)
         np.testing.assert_allclose([e, n], [de, dn], rtol=1e-6)
@@ -260,7 +262,7 @@ def test_welch_white_noise_level_and_interval_coverage(fs):
     rng = np.random.default_rng(3)
     s = 1.7
     x = s * rng.standard_normal(int(7600 * fs))
-    spec = nz.welch_psd(x, fs_hz=fs, nperseg=int(64 * fs))
+    spec = eb.welch_psd(x, fs_hz=fs, nperseg=int(64 * fs))
     level = s**2 / (fs / 2)
     np.testing.assert_allclose(spec.psd.mean(), level, rtol=0.03)
     inside = (spec.ci_low <= level) & (level <= spec.ci_high)
@@ -273,12 +275,12 @@ def test_welch_white_noise_level_and_interval_coverage(fs):
 def test_welch_equivalent_dof_closed_form_and_simulation():
     """No overlap: 2K.  Hann, 50 %: rho = 1/6 at one shift, so nu = 2K / (1 + (1 - 1/K) / 18).
     Simulation: across bins, 2 mean^2 / var of a white-noise estimate matches nu within 15 %."""
-    assert nz.welch_equivalent_dof(7, 128, 128) == 14.0
+    assert eb.welch_equivalent_dof(7, 128, 128) == 14.0
     K = 40
-    np.testing.assert_allclose(nz.welch_equivalent_dof(K, 128, 64), 2 * K / (1 + (1 - 1 / K) / 18), rtol=1e-3)
+    np.testing.assert_allclose(eb.welch_equivalent_dof(K, 128, 64), 2 * K / (1 + (1 - 1 / K) / 18), rtol=1e-3)
     rng = np.random.default_rng(11)
     x = rng.standard_normal(64 * (K + 1))
-    spec = nz.welch_psd(x, fs_hz=1.0, nperseg=128)
+    spec = eb.welch_psd(x, fs_hz=1.0, nperseg=128)
     assert spec.n_segments == K
     p = spec.psd[:-1]
     nu_emp = 2 * p.mean() ** 2 / p.var()
@@ -289,7 +291,7 @@ def test_gauss_markov_spectrum_matches_ar1_psd():
     """Welch of an AR(1) series vs its analytic spectrum: within the 95 % interval at ~95 % of bins."""
     rng = np.random.default_rng(5)
     x, phi = gauss_markov(30000, sigma=1.5, tau_s=15.0, dt_s=1.0, rng=rng)
-    spec = nz.welch_psd(x, fs_hz=1.0, nperseg=256)
+    spec = eb.welch_psd(x, fs_hz=1.0, nperseg=256)
     true = ar1_psd(spec.frequency_hz, sigma=1.5, phi=phi, dt_s=1.0)
     f = spec.frequency_hz > 4 / 256  # the linear detrend biases the lowest bins
     inside = (spec.ci_low[f] <= true[f]) & (true[f] <= spec.ci_high[f])
@@ -298,7 +300,7 @@ def test_gauss_markov_spectrum_matches_ar1_psd():
 
 def test_pooled_welch_needs_one_segment():
     with pytest.raises(AnalysisError, match="Welch segment"):
-        nz.pooled_welch([np.zeros(50)], fs_hz=1.0, nperseg=64)
+        eb.pooled_welch([np.zeros(50)], fs_hz=1.0, nperseg=64)
 
 
 # ----------------------------------------------------------------------------- velocity error
@@ -307,7 +309,7 @@ def test_velocity_error_white_noise_closed_form():
     dt, s = 0.25, 1.3
     f = np.linspace(0, 0.5 / dt, 2001)[1:]
     psd = np.full(f.size, s**2 / (0.5 / dt))
-    np.testing.assert_allclose(nz.velocity_error_std(f, psd, dt_s=dt, cutoff_hz=None), s / (np.sqrt(2) * dt),
+    np.testing.assert_allclose(eb.velocity_error_std(f, psd, dt_s=dt, cutoff_hz=None), s / (np.sqrt(2) * dt),
                                rtol=1e-5)
 
 
@@ -319,27 +321,27 @@ def test_velocity_and_acceleration_error_match_filtered_simulation():
     rng = np.random.default_rng(9)
     x, _ = gauss_markov(40000, sigma=1.2, tau_s=8.0, dt_s=1.0, rng=rng)
     x = x + 0.3 * rng.standard_normal(x.size)
-    spec = nz.welch_psd(x, fs_hz=1.0, nperseg=256)
+    spec = eb.welch_psd(x, fs_hz=1.0, nperseg=256)
     for fc in (0.05, 0.12):
         y = sosfiltfilt(butter(5, fc, fs=1.0, output="sos"), x)
         u = (y[2:] - y[:-2]) / 2.0
         a = y[2:] - 2 * y[1:-1] + y[:-2]
         mid = slice(500, -500)
-        pred_u = nz.velocity_error_std(spec.frequency_hz, spec.psd, dt_s=1.0, cutoff_hz=fc, order=5)
-        pred_a = nz.acceleration_error_std(spec.frequency_hz, spec.psd, dt_s=1.0, cutoff_hz=fc, order=5)
+        pred_u = eb.velocity_error_std(spec.frequency_hz, spec.psd, dt_s=1.0, cutoff_hz=fc, order=5)
+        pred_a = eb.acceleration_error_std(spec.frequency_hz, spec.psd, dt_s=1.0, cutoff_hz=fc, order=5)
         np.testing.assert_allclose(pred_u, u[mid].std(), rtol=0.06)
         np.testing.assert_allclose(pred_a, a[mid].std(), rtol=0.06)
-    raw = nz.velocity_error_std(spec.frequency_hz, spec.psd, dt_s=1.0, cutoff_hz=None)
+    raw = eb.velocity_error_std(spec.frequency_hz, spec.psd, dt_s=1.0, cutoff_hz=None)
     np.testing.assert_allclose(raw, ((x[2:] - x[:-2]) / 2).std(), rtol=0.05)
 
 
 def test_butterworth_power_quarter_at_cutoff():
     """sosfiltfilt's power response is |H|^4: (1/sqrt 2)^4 = 1/4 at the cutoff, 1 at 0 Hz."""
-    p = nz.butterworth_zero_phase_power(np.array([1e-6, 0.05, 0.2]), cutoff_hz=0.05, fs_hz=1.0, order=5)
+    p = eb.butterworth_zero_phase_power(np.array([1e-6, 0.05, 0.2]), cutoff_hz=0.05, fs_hz=1.0, order=5)
     np.testing.assert_allclose(p[:2], [1.0, 0.25], atol=1e-9)
     assert p[2] < 1e-5
     with pytest.raises(ValueError, match="Nyquist"):
-        nz.butterworth_zero_phase_power(0.1, cutoff_hz=0.6, fs_hz=1.0)
+        eb.butterworth_zero_phase_power(0.1, cutoff_hz=0.6, fs_hz=1.0)
 
 
 # ----------------------------------------------------------------------------- Allan deviation
@@ -347,7 +349,7 @@ def test_allan_deviation_white_noise():
     """White position noise of std s: sigma_A(tau) = s / sqrt(tau fs)."""
     rng = np.random.default_rng(2)
     s, fs = 2.0, 1.0
-    a = nz.allan_deviation(s * rng.standard_normal(20000), fs_hz=fs)
+    a = eb.allan_deviation(s * rng.standard_normal(20000), fs_hz=fs)
     m = a["tau_s"] <= 256
     np.testing.assert_allclose(a["adev_m"][m], s / np.sqrt(a["tau_s"][m] * fs), rtol=0.15)
     assert a["tau_s"][0] == 1.0
@@ -445,7 +447,7 @@ def test_deployment_snr_cutoff_where_signal_meets_noise():
     dep["segment"] = np.where(np.arange(2 * n) < n, 0, 1).astype(np.int32)
     ff = np.linspace(1e-3, 0.5, 5000)
     s_true = 2 * 20**2 * np.abs(sosfreqz(sos, worN=ff, fs=1.0)[1]) ** 4
-    expect = nz.resolvable_cutoff(ff, nz.snr_bound(s_true + 2.0, 2.0, nz.fde_coefficient_velocity(ff, dt_s=1.0)))
+    expect = eb.resolvable_cutoff(ff, eb.snr_bound(s_true + 2.0, 2.0, eb.fde_coefficient_velocity(ff, dt_s=1.0)))
     rep = nz.analyse_stationary(stat, deployment=dep)
     assert rep["cutoff_source"] == "deployment_snr"
     for ax in ("easting", "northing"):
@@ -456,11 +458,11 @@ def test_deployment_snr_cutoff_where_signal_meets_noise():
     assert rep["deployment"]["n_runs"] == 2
     # the velocity SNR is the eq. 45 bound of the two spectra
     f = rep["snr"]["frequency_hz"]
-    expect = nz.snr_bound(rep["deployment"]["signal_psd_easting_m2_hz"], rep["spectra"]["error_psd_easting_m2_hz"],
-                          nz.fde_coefficient_velocity(f, dt_s=1.0))
+    expect = eb.snr_bound(rep["deployment"]["signal_psd_easting_m2_hz"], rep["spectra"]["error_psd_easting_m2_hz"],
+                          eb.fde_coefficient_velocity(f, dt_s=1.0))
     np.testing.assert_allclose(rep["snr"]["velocity_easting"], expect)
     # the reported velocity error uses that cutoff
-    ve = nz.velocity_error_std(rep["spectra"]["frequency_hz"], rep["spectra"]["error_psd_easting_m2_hz"],
+    ve = eb.velocity_error_std(rep["spectra"]["frequency_hz"], rep["spectra"]["error_psd_easting_m2_hz"],
                                dt_s=1.0, cutoff_hz=rep["cutoff_hz"])
     np.testing.assert_allclose(rep["velocity_error_std_ms"]["easting"], ve)
 
@@ -598,7 +600,7 @@ def test_sample_stationary_statistics_match_truth(sample_report):
         assert abs(got / p - 1) < 3 * rel_se_std
     np.testing.assert_allclose(rep["mean_easting_m"] - truth["true_position"]["easting"],
                                truth["gps_error_mean_m"]["easting"], atol=0.01)
-    q = nz.quantisation_m(truth["true_position"]["lat"])
+    q = geo.quantisation_m(truth["true_position"]["lat"])
     np.testing.assert_allclose([rep["quantisation_easting_m"], rep["quantisation_northing_m"]], q, rtol=1e-6)
     assert rep["detected_resolution_arcmin"] == 1e-4
     assert codes(rep) == {"no_deployment"}
@@ -618,7 +620,7 @@ def test_sample_stationary_spectrum_and_velocity_error_match_truth(sample_report
     gps = truth["parameters"]["gps"]
     phi = np.exp(-1.0 / gps["tau_s"])
     for ax, g in (("easting", ge), ("northing", gn)):
-        ref = nz.welch_psd(g - g.mean(), fs_hz=1.0, nperseg=rep["welch"]["nperseg"])
+        ref = eb.welch_psd(g - g.mean(), fs_hz=1.0, nperseg=rep["welch"]["nperseg"])
         np.testing.assert_allclose(ref.frequency_hz, f)
         ratio = sp[f"error_psd_{ax}_m2_hz"] / ref.psd
         assert abs(np.mean(ratio) - 1) < 0.05, np.mean(ratio)
@@ -641,7 +643,7 @@ def test_sample_stationary_spectrum_and_velocity_error_match_truth(sample_report
 def test_sample_stationary_allan_deviation_matches_truth(sample_report):
     rep, truth, err, tr = sample_report
     for ax in ("easting", "northing"):
-        ref = nz.allan_deviation(err[f"gps_error_{ax}"].to_numpy(), fs_hz=1.0)
+        ref = eb.allan_deviation(err[f"gps_error_{ax}"].to_numpy(), fs_hz=1.0)
         m = ref["tau_s"] <= 512
         np.testing.assert_allclose(rep["allan"]["tau_s"][m], ref["tau_s"][m])
         np.testing.assert_allclose(rep["allan"][f"adev_{ax}_m"][m], ref["adev_m"][m], rtol=0.03)

@@ -3,7 +3,7 @@
 The allowed velocity error is computed, not assumed: the truth's GPS error model
 (a first-order Gauss-Markov process plus white noise, per axis) has the
 discrete-time spectrum ``S(f)``; the chain maps it to a velocity error of
-``sigma_u^2 = int S |H|^4 |D|^2 df`` (``noise_velocity_std_ms``).  With the
+``sigma_u^2 = int S |H|^4 |D|^2 df`` (``driftproc.analysis.error_budget.velocity_error_std``).  With the
 paper's stationary-test error (1.24 m E, 1.98 m N, tau 90 s, 10 % white) and the
 default 0.05 Hz, order-5 filter that is 0.055 m/s east and 0.088 m/s north.
 Two real motions are not in the truth's wave-averaged current and pass to the
@@ -20,9 +20,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from driftproc.analysis.error_budget import velocity_error_std
 from driftproc.stages.chain import process
 from driftproc.stages.filter import butter_sos
-from driftproc.stages.velocity import noise_velocity_std_ms
 
 FS = 1.0
 
@@ -37,7 +37,7 @@ def gps_velocity_std(gps: dict, axis: str, *, cutoff_hz=0.05, order=5) -> float:
     # one-sided spectrum of sigma*(sqrt(1-fw) AR(1) + sqrt(fw) white), unit-variance AR(1) with coefficient phi
     S = 2.0 / FS * sigma**2 * ((1 - fw) * (1 - phi**2) / np.abs(1 - phi * np.exp(-1j * w)) ** 2 + fw)
     np.testing.assert_allclose(np.trapezoid(S, f) if hasattr(np, "trapezoid") else np.trapz(S, f), sigma**2, rtol=2e-3)
-    return noise_velocity_std_ms(f, S, cutoff_hz=cutoff_hz, order=order, fs_hz=FS)
+    return velocity_error_std(f, S, dt_s=1.0 / FS, cutoff_hz=cutoff_hz, order=order)
 
 
 def orbital_leak_var(waves: dict, bearing_deg: float, cutoff_hz=0.05, order=5):

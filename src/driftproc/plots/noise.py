@@ -99,7 +99,7 @@ def plot_spectra(report: dict, path: str | os.PathLike, *, dpi: int = 100) -> Pa
     lower bounds (eq. 45) with the threshold and the cutoff marked, or -- without a
     deployment -- the FDE coefficients (eqs. 40, 44) and the filter's power response.
     """
-    from driftproc.analysis.noise import butterworth_zero_phase_power
+    from driftproc.analysis.error_budget import butterworth_zero_phase_power
 
     plt = _pyplot()
     sp = report["spectra"]

@@ -55,7 +55,6 @@ __all__ = [
     "butter_sos",
     "settling_samples",
     "settling_time_s",
-    "gain_zero_phase",
     "SETTLE_TOL",
     "lowpass",
 ]
@@ -267,19 +266,6 @@ def settling_time_s(*, cutoff_hz: float, fs_hz: float, order: int = 5, tol: floa
     43.0
     """
     return settling_samples(cutoff_hz=cutoff_hz, fs_hz=fs_hz, order=order, tol=tol) / float(fs_hz)
-
-
-def gain_zero_phase(f_hz, *, cutoff_hz: float, order: int = 5):
-    """Amplitude gain of the forward-backward Butterworth, ``1 / (1 + (f/f_c)^(2N))``.
-
-    Analogue-prototype formula; the digital (bilinear) filter agrees closely well
-    below Nyquist.
-
-    >>> float(gain_zero_phase(0.05, cutoff_hz=0.05))
-    0.5
-    """
-    f = np.asarray(f_hz, dtype=float)
-    return 1.0 / (1.0 + (f / float(cutoff_hz)) ** (2 * int(order)))
 
 
 def butter_lowpass(x, *, cutoff_hz: float, fs_hz: float, order: int = 5, padlen: int | None = None, axis: int = -1):
