@@ -8,13 +8,21 @@ import pytest
 
 from driftproc.errors import SchemaError
 from driftproc.stages.gaps import fill_gaps
-from driftproc.stages.velocity import centred_difference, five_point_difference, velocity
+from driftproc.stages.velocity import (
+    centred_difference,
+    complementary_fusion,
+    doppler_east_north,
+    doppler_qc,
+    five_point_difference,
+    velocity,
+)
 
 
 @pytest.mark.parametrize("scheme", ["centred", "five_point"])
 def test_constant_velocity_gives_exact_velocity_and_zero_acceleration(track, scheme):
     g = fill_gaps(track(300, u=0.42, v=-0.17), max_gap_s=10)
-    out = velocity(g, scheme=scheme)
+    out, rep = velocity(g, scheme=scheme)
+    assert rep["source"] == "positions" and rep["scheme"] == scheme
     inner = out.iloc[2:-2]
     np.testing.assert_allclose(inner["u"], 0.42, rtol=0, atol=1e-9)
     np.testing.assert_allclose(inner["v"], -0.17, rtol=0, atol=1e-9)
@@ -56,7 +64,7 @@ def test_finite_difference_gain_matches_eq_40(f_hz):
 
 def test_never_differences_across_a_gap(track):
     g = fill_gaps(track(200, u=0.3, drop=range(100, 130)), max_gap_s=10)
-    out = velocity(g)
+    out, _ = velocity(g)
     for s, grp in out.groupby("segment"):
         assert np.isnan(grp["u"].iloc[0]) and np.isnan(grp["u"].iloc[-1])
         np.testing.assert_allclose(grp["u"].iloc[1:-1], 0.3, atol=1e-9)
@@ -65,7 +73,7 @@ def test_never_differences_across_a_gap(track):
 
 def test_local_frame_and_noise_report_columns(track):
     g = fill_gaps(track(50, u=1.0, v=0.0), max_gap_s=10)
-    out = velocity(g, shore_normal_deg=90.0, velocity_error_std_ms={"easting": 0.05, "northing": 0.08})
+    out, _ = velocity(g, shore_normal_deg=90.0, velocity_error_std_ms={"easting": 0.05, "northing": 0.08})
     # onshore = east: the eastward current is wholly cross-shore, onshore
     np.testing.assert_allclose(out["u_cross"].iloc[1:-1], 1.0, atol=1e-9)
     np.testing.assert_allclose(out["u_long"].iloc[1:-1], 0.0, atol=1e-9)
@@ -86,3 +94,87 @@ def test_bad_input(track):
     before = g.copy(deep=True)
     velocity(g)
     pd.testing.assert_frame_equal(g, before)
+
+
+# ----------------------------------------------------------------------------- Doppler sources
+def _with_doppler(g, u, v, *, sog_cog=True):
+    g = g.copy()
+    if sog_cog:
+        g["sog"] = np.hypot(u, v).astype(np.float32)
+        g["cog"] = (np.degrees(np.arctan2(u, v)) % 360).astype(np.float32)
+    else:
+        g["vel_e"], g["vel_n"] = u, v
+    return g
+
+
+def test_doppler_east_north_prefers_velocity_components():
+    u, v = doppler_east_north([1.0, 1.0], [0.0, 0.0], [0.5, np.nan], [0.2, np.nan])
+    np.testing.assert_allclose(u, [0.5, 0.0], atol=1e-12)
+    np.testing.assert_allclose(v, [0.2, 1.0], atol=1e-12)
+
+
+def test_doppler_qc_finds_missing_fast_stale_and_spikes():
+    rng = np.random.default_rng(1)
+    u = 0.3 + 0.02 * rng.standard_normal(200)
+    v = 0.02 * rng.standard_normal(200)
+    u[10] = np.nan
+    u[50] = 9.0  # too fast
+    u[80] += 1.0  # spike
+    u[121], v[121] = u[120], v[120]  # stale repeat
+    u[150:153] = 0.0
+    v[150:153] = 0.0  # exact zeros: a receiver at rest, kept
+    q = doppler_qc(u, v)
+    assert (q["missing"], q["too_fast"], q["stale"], q["spikes"]) == (1, 1, 1, 1)
+    assert np.flatnonzero(q["bad"]).tolist() == [10, 50, 80, 121]
+
+
+@pytest.mark.parametrize("sog_cog", [True, False])
+def test_doppler_source_recovers_velocity_from_receiver_fields(track, sog_cog):
+    rng = np.random.default_rng(2)
+    g = fill_gaps(track(400, u=0.42, v=-0.17, noise_m=1.5, drop=range(200, 205)), max_gap_s=10)
+    n = len(g)
+    g = _with_doppler(g, 0.42 + 0.03 * rng.standard_normal(n), -0.17 + 0.03 * rng.standard_normal(n),
+                      sog_cog=sog_cog)
+    pos, _ = velocity(g)
+    dop, rep = velocity(g, source="doppler")
+    err_p = np.nanstd(pos["u"] - 0.42)
+    err_d = np.nanstd(dop["u"] - 0.42)
+    assert err_d < 0.04 < err_p  # 3 cm/s Doppler vs 1.5 m position noise differenced
+    assert dop["doppler_filled"].sum() == 5  # the gap-filled slots carry no receiver velocity
+    assert rep["doppler_fields"]["D1"]["fields"] == (["sog/cog"] if sog_cog else ["vel_e/vel_n"])
+    np.testing.assert_allclose(rep["doppler_fields"]["D1"]["rate_hz"], 1.0)
+    assert np.isfinite(dop["u"]).all()  # Doppler has a velocity at the segment ends too
+    # filtered with the track's filter: a 0.2 Hz oscillation is removed by a 0.05 Hz low-pass
+    g2 = fill_gaps(track(400, u=0.42, v=0.0), max_gap_s=10)
+    t = np.arange(len(g2))
+    g2 = _with_doppler(g2, 0.42 + 0.2 * np.sin(2 * np.pi * 0.2 * t), np.zeros(len(g2)))
+    lp, _ = velocity(g2, source="doppler", filter_cutoff_hz=0.05, filter_order=5)
+    assert np.std(lp["u"].to_numpy()[50:-50] - 0.42) < 0.002
+
+
+def test_doppler_source_refused_without_fields(track):
+    g = fill_gaps(track(50), max_gap_s=10)
+    for src in ("doppler", "fused"):
+        with pytest.raises(SchemaError, match=f"--source {src}: drifter D1 has no receiver velocity"):
+            velocity(g, source=src)
+    g["sog"] = np.nan
+    g["cog"] = np.nan
+    with pytest.raises(SchemaError, match="no receiver velocity"):
+        velocity(g, source="doppler")
+    with pytest.raises(ValueError, match="source"):
+        velocity(g, source="radar")
+
+
+def test_fused_keeps_the_positions_mean_and_the_doppler_waves():
+    # a Doppler with a 5 cm/s bias: fused takes the mean from the positions,
+    # the 0.1 Hz wave orbital velocity from the Doppler
+    n = 3000
+    t = np.arange(n, dtype=float)
+    wave = 0.3 * np.sin(2 * np.pi * 0.1 * t)
+    up = 0.2 + wave
+    ud = 0.25 + wave
+    uf = complementary_fusion(up, ud, fs_hz=1.0, crossover_hz=0.01)
+    np.testing.assert_allclose(uf.mean(), 0.2, atol=1e-6)
+    np.testing.assert_allclose(uf[300:-300], up[300:-300], atol=2e-3)
+    with pytest.raises(ValueError, match="finite"):
+        complementary_fusion(up, np.r_[np.nan, ud[1:]], fs_hz=1.0)

@@ -74,10 +74,19 @@ def format_stage_report(stage: str, rep: dict) -> str:
     elif stage == "velocity":
         ms = rep.get("mean_speed_ms")
         mx = rep.get("max_speed_ms")
+        src = rep.get("source", "positions")
+        how = f"{rep['scheme']} differences" if src == "positions" else f"source {src}"
         lines.append(
-            f"velocity: {rep['scheme']} differences, {rep['samples_with_velocity']} samples with a velocity"
+            f"velocity: {how}, {rep['samples_with_velocity']} samples with a velocity"
             + (f", mean speed {ms:.3f} m/s, max {mx:.3f} m/s" if ms is not None else "")
         )
+        for d, r in (rep.get("doppler_fields") or {}).items():  # what each drifter's receiver measured
+            rate = f" at {r['rate_hz']:.3g} Hz" if r.get("rate_hz") else ""
+            lines.append(f"  {d}: receiver velocity {', '.join(r['fields']) or 'none'}{rate}")
+        if rep.get("doppler_qc"):
+            q = rep["doppler_qc"]
+            lines.append(f"  Doppler QC: {q['missing']} missing, {q['stale']} stale, {q['spikes']} spikes, "
+                         f"{q['too_fast']} too fast; {q['filled']} samples interpolated")
     else:
         lines.append(json.dumps(rep, default=str))
     return "\n".join(lines)
@@ -281,7 +290,7 @@ def run(ctx, inputs, output, figure, local_frame, progress, config, overwrite):
             meta.history[-1]["inputs"] = [pending.result()]
             p = out / STAGE_FILES[s]
             pending = pool.submit(_write, df, p, meta, [])
-            frames[s], reports[s] = df, df.attrs.get("report", {})
+            frames[s], reports[s] = df, meta.extra.get(s, {})
             log.info("%s", format_stage_report(s, reports[s]))
             bar.step(s)
         summary = {

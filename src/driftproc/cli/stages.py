@@ -55,7 +55,7 @@ def _run_stage(stage, input, output, overwrite, params, requires):
         log.warning("%s has not been through `driftproc surfing`; surfing events are not rejected", input)
     out, new_meta = apply_stage(stage, df, meta, params, inputs=[input], where=str(input))
     write_stage(out, output, meta=new_meta, overwrite=overwrite, inputs=[input])
-    return out.attrs.get("report", {})
+    return new_meta.extra.get(stage, {})
 
 
 def _echo_report(stage, rep, output, as_json):
@@ -166,17 +166,35 @@ def filter_cmd(input, output, cutoff_hz, order, min_length_s, settle_tol, noise_
 @output_opt("Output stage file (Parquet).")
 @click.option("--scheme", type=click.Choice(["centred", "five_point"]), default="centred", show_default=True,
               help="Centred differences (paper eqs. 34, 42) or fourth-order five-point stencils.")
+@click.option("--source", type=click.Choice(["positions", "doppler", "fused"]), default="positions",
+              show_default=True,
+              help="Differenced positions (paper), the receiver's Doppler velocity (sog/cog, velN/velE), "
+                   "or positions below --crossover-hz and Doppler above.")
+@click.option("--crossover-hz", type=float, default=0.01, show_default=True, callback=positive,
+              help="Crossover of --source fused (Hz); `driftproc noise` reports one for a receiver.")
+@click.option("--crossover-order", type=click.IntRange(1, 10), default=2, show_default=True,
+              help="Butterworth order of the crossover low-pass.")
+@click.option("--max-speed-m-s", type=float, default=5.0, show_default=True, callback=positive,
+              help="Doppler QC: faster samples are rejected (m/s).")
+@click.option("--spike-mad", type=float, default=8.0, show_default=True, callback=nonneg,
+              help="Doppler QC: spike threshold in scaled MADs from a 5-sample running median (0: off).")
 @click.option("--noise-report", type=click.Path(exists=True, dir_okay=False), default=None,
               help="JSON from `driftproc noise`; adds u_err, v_err from its velocity_error_std_ms.")
 @json_opt
 @config_opt
 @overwrite_opt
 @handle_errors
-def velocity(input, output, scheme, noise_report, as_json, config, overwrite):
+def velocity(input, output, scheme, source, crossover_hz, crossover_order, max_speed_m_s, spike_mad,
+             noise_report, as_json, config, overwrite):
     """Velocity (u, v, speed) and acceleration (ax, ay) by finite differences, per segment.
 
     Reads the output of `driftproc filter`.  Adds u_cross, u_long when the file
-    has a local frame.
+    has a local frame.  With --source doppler or fused the receiver's own velocity
+    is QC'd and low-passed with the track's filter; a file without velocity
+    fields is refused.
     """
-    rep = _run_stage("velocity", input, output, overwrite, {"scheme": scheme, "noise_report": noise_report}, "filter")
+    params = {"scheme": scheme, "source": source, "crossover_hz": crossover_hz,
+              "crossover_order": crossover_order, "max_speed_m_s": max_speed_m_s, "spike_mad": spike_mad,
+              "noise_report": noise_report}
+    rep = _run_stage("velocity", input, output, overwrite, params, "filter")
     _echo_report("velocity", rep, output, as_json)

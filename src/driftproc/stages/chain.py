@@ -63,7 +63,8 @@ def _func(stage: str):
 #: parameters a stage accepts besides its library function's keywords
 _EXTRA = {"filter": ("noise_report",), "velocity": ("noise_report",)}
 #: library keywords filled from the stage file's metadata, not from parameters
-_FROM_META = {"surfing": ("shore_normal_deg",), "velocity": ("shore_normal_deg", "velocity_error_std_ms")}
+_FROM_META = {"surfing": ("shore_normal_deg",),
+              "velocity": ("shore_normal_deg", "velocity_error_std_ms", "filter_cutoff_hz", "filter_order")}
 
 
 def stage_parameters(stage: str) -> dict:
@@ -136,6 +137,9 @@ def _resolve(stage: str, params: dict | None, meta: StageMeta | None, where: str
     frame = (meta.frame if meta is not None else None) or None
     if stage in ("surfing", "velocity") and frame and frame.get("shore_normal_deg") is not None:
         kw["shore_normal_deg"] = float(frame["shore_normal_deg"])
+    if stage == "velocity":  # the Doppler velocity gets the positions' filter
+        kw["filter_cutoff_hz"] = _filter_cutoff(meta)
+        kw["filter_order"] = _filter_order(meta)
     if stage == "velocity" and noise is not None:
         if "velocity_error_std_ms" not in noise:
             raise InputError(f"{full['noise_report']}: noise report has no 'velocity_error_std_ms'")
@@ -155,6 +159,17 @@ def _filter_cutoff(meta: StageMeta | None) -> float | None:
             except (TypeError, ValueError):
                 return None
     return None
+
+
+def _filter_order(meta: StageMeta | None) -> int:
+    """The Butterworth order the filter stage used (5 when unknown)."""
+    for rec in reversed(meta.history if meta is not None else []):
+        if rec.get("stage") == "filter":
+            try:
+                return int(rec.get("parameters", {}).get("order", 5))
+            except (TypeError, ValueError):
+                return 5
+    return 5
 
 
 def velocity_errors_for_cutoff(noise: dict, cutoff_hz: float | None) -> dict:
@@ -236,8 +251,11 @@ def apply_stage(
     # on every operation, which costs seconds on a 1e6-row table
     src = df.copy(deep=False)
     src.attrs = {}
-    out = _func(stage)(src, **kw)
-    report = out.attrs.get("report", {})
+    res = _func(stage)(src, **kw)
+    if isinstance(res, tuple):  # stages moving to (frame, report)
+        out, report = res
+    else:
+        out, report = res, res.attrs.get("report", {})
     base = meta if meta is not None else StageMeta(stage="table")
     new = StageMeta(
         stage=stage,
@@ -303,5 +321,5 @@ def process(
         df, m = apply_stage(s, df, m, p)
         result[s] = df
         result["meta"][s] = m
-        result["reports"][s] = df.attrs.get("report", {})
+        result["reports"][s] = m.extra.get(s, {})
     return result

@@ -26,6 +26,50 @@ both ``1 + O(w^4)``; it falls back to centred differences one
 sample from a segment end and gives NaN at the end samples.  After the 0.05 Hz
 low-pass at 1 Hz (f dt <= 0.05) both schemes agree to better than 0.1 %; the
 higher-order scheme matters only for lightly filtered data.
+
+Velocity sources
+----------------
+``source="positions"`` (default, the paper's method) differences the
+(filtered) positions as above.  ``source="doppler"`` uses the receiver's own
+velocity, measured from the carrier's Doppler shift: UBX NAV-PVT ``velE``,
+``velN`` (columns ``vel_e``, ``vel_n``) when present, else speed and course
+over ground (NMEA RMC, ``sog``, ``cog``)::
+
+    u_D = sog sin(cog),   v_D = sog cos(cog)        (cog clockwise from true north)
+
+QC'd (:func:`doppler_qc`: no value, speed above ``max_speed_m_s``, a non-zero
+value repeated exactly from the previous epoch (stale output), a spike further
+than ``spike_mad`` scaled MADs from a 5-sample running median), the rejected
+samples interpolated linearly in time within their segment (column
+``doppler_filled``), then low-passed with the track's filter (the same
+zero-phase Butterworth, cutoff and order as the filter stage,
+:func:`driftproc.stages.filter.butter_lowpass`).  Its acceleration is the
+centred difference of the velocity.
+
+``source="fused"`` is a complementary filter (:func:`complementary_fusion`):
+positions at the lowest frequencies (and the segment mean), Doppler above::
+
+    u_F = u_D + L_c[u_P - u_D]
+
+with ``u_P`` the differenced positions and ``L_c`` a zero-phase Butterworth
+low-pass of order ``crossover_order`` at ``crossover_hz`` applied to the
+difference after removing its segment mean (the mean is kept: the mean velocity
+is the positions').  ``L_c`` has the real, zero-phase power gain
+``G(f) = 1 / (1 + (f/f_c)^(2n))`` and ``1 - G`` reaches the Doppler, so both
+sources keep unit total gain and no phase.  With independent errors of spectra
+``S_P(f)`` (positions: the position-error spectrum times the differencing
+gain, rising as f^2) and ``S_D(f)`` (Doppler, nearly white)::
+
+    S_F(f) = G(f)^2 S_P(f) + (1 - G(f))^2 S_D(f)
+
+which is at most ``S_P`` wherever ``(1 - G) S_D <= (1 + G) S_P``, i.e.
+everywhere above the frequency ``f_x`` where ``S_P = S_D`` and, below it,
+wherever ``G`` is close to 1.  So the crossover is chosen at or above ``f_x``:
+``driftproc noise`` reports ``f_x`` for a stationary log with Doppler fields
+(``doppler.crossover_hz``); for stand-alone GPS (paper's error model: 1.24 m /
+1.98 m, tau = 90 s; Doppler 3-5 cm/s) ``f_x`` is below 0.001 Hz, and the default
+``crossover_hz = 0.01`` keeps positions for periods longer than 100 s while the
+Doppler carries everything above 0.02 Hz (``1 - G > 0.94`` there).
 """
 
 from __future__ import annotations
@@ -37,9 +81,23 @@ from driftproc.errors import SchemaError
 from driftproc.stages.frame import velocity_to_local
 from driftproc.stages.gaps import segment_bounds, validate_track
 
-__all__ = ["centred_difference", "five_point_difference", "velocity", "noise_velocity_std_ms", "SCHEMES"]
+__all__ = [
+    "centred_difference",
+    "five_point_difference",
+    "velocity",
+    "doppler_east_north",
+    "doppler_qc",
+    "complementary_fusion",
+    "doppler_fields",
+    "SCHEMES",
+    "SOURCES",
+    "DEFAULT_CROSSOVER_HZ",
+]
 
 SCHEMES = ("centred", "five_point")
+SOURCES = ("positions", "doppler", "fused")
+#: default crossover of the positions/Doppler complementary filter, Hz (module docstring)
+DEFAULT_CROSSOVER_HZ = 0.01
 _NS = 1_000_000_000
 
 
@@ -121,22 +179,270 @@ def five_point_difference(x, dt_s: float):
     return u, a
 
 
+def doppler_east_north(sog_m_s=None, cog_deg=None, vel_e_m_s=None, vel_n_m_s=None):
+    """East and north velocity from the receiver's Doppler fields.
+
+    ``vel_e``/``vel_n`` (UBX NAV-PVT velE/velN) are used where both are finite;
+    elsewhere speed and course over ground (RMC): ``u = sog sin(cog)``,
+    ``v = sog cos(cog)``, course in degrees clockwise from true north.
+
+    Parameters
+    ----------
+    sog_m_s, cog_deg : array_like, optional
+        Speed over ground (m/s) and course over ground (degrees true).
+    vel_e_m_s, vel_n_m_s : array_like, optional
+        East and north velocity components (m/s).
+
+    Returns
+    -------
+    u, v : ndarray
+        East and north velocity (m/s); NaN where no field gives one.
+
+    Examples
+    --------
+    >>> u, v = doppler_east_north([1.0, 2.0], [90.0, 180.0])
+    >>> np.round(u, 12).tolist(), np.round(v, 12).tolist()
+    ([1.0, 0.0], [0.0, -2.0])
+    """
+    arrs = [a for a in (sog_m_s, cog_deg, vel_e_m_s, vel_n_m_s) if a is not None]
+    if not arrs:
+        raise ValueError("doppler_east_north needs sog/cog or vel_e/vel_n")
+    n = np.asarray(arrs[0]).shape[0]
+    u = np.full(n, np.nan)
+    v = np.full(n, np.nan)
+    if sog_m_s is not None and cog_deg is not None:
+        sog = np.asarray(sog_m_s, dtype=float)
+        cog = np.radians(np.asarray(cog_deg, dtype=float))
+        u = sog * np.sin(cog)
+        v = sog * np.cos(cog)
+    if vel_e_m_s is not None and vel_n_m_s is not None:
+        ve = np.asarray(vel_e_m_s, dtype=float)
+        vn = np.asarray(vel_n_m_s, dtype=float)
+        ok = np.isfinite(ve) & np.isfinite(vn)
+        u = np.where(ok, ve, u)
+        v = np.where(ok, vn, v)
+    return u, v
+
+
+def _running_median5(x):
+    """5-sample running median (edges: the available samples), NaN-aware."""
+    n = x.size
+    if n < 5:
+        return np.full(n, np.nanmedian(x)) if np.isfinite(x).any() else np.full(n, np.nan)
+    pad = np.r_[np.full(2, np.nan), x, np.full(2, np.nan)]
+    win = np.lib.stride_tricks.sliding_window_view(pad, 5)
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows give NaN
+            return np.nanmedian(win, axis=1)
+
+
+def doppler_qc(u_m_s, v_m_s, *, max_speed_m_s: float = 5.0, spike_mad: float = 8.0,
+               spike_floor_m_s: float = 0.05) -> dict:
+    """QC of one continuous segment of Doppler velocities.
+
+    A sample is rejected when it is missing (NaN), faster than ``max_speed_m_s``,
+    *stale* (a non-zero ``(u, v)`` repeated exactly from the previous epoch: the
+    receiver re-sent its last solution; exact zeros are kept, they are a receiver
+    at rest or in static hold), or a *spike*: on either axis further than
+    ``spike_mad * max(1.4826 MAD, spike_floor_m_s)`` from the 5-sample running
+    median (MAD of the residuals from that median over the segment).
+
+    Parameters
+    ----------
+    u_m_s, v_m_s : array_like, shape (n,)
+        East and north Doppler velocity of one segment (m/s).
+    max_speed_m_s : float
+        Largest plausible drifter speed (m/s).
+    spike_mad : float
+        Spike threshold in scaled MADs (0 disables the spike test).
+    spike_floor_m_s : float
+        Floor of the spike scale (m/s), so a quiet segment (MAD near the output
+        resolution) does not reject ordinary samples.
+
+    Returns
+    -------
+    dict
+        ``bad`` (bool array) and the counts ``missing``, ``too_fast``, ``stale``,
+        ``spikes``.
+
+    Examples
+    --------
+    >>> u = np.r_[np.zeros(10), 3.0, np.zeros(5), 0.2, 0.2, 0.2]
+    >>> r = doppler_qc(u, np.zeros(u.size))
+    >>> r["spikes"], r["stale"], np.flatnonzero(r["bad"]).tolist()
+    (1, 2, [10, 17, 18])
+    """
+    u = np.asarray(u_m_s, dtype=float)
+    v = np.asarray(v_m_s, dtype=float)
+    missing = ~(np.isfinite(u) & np.isfinite(v))
+    with np.errstate(invalid="ignore"):
+        fast = ~missing & (np.hypot(u, v) > max_speed_m_s)
+    stale = np.zeros(u.size, bool)
+    if u.size > 1:
+        stale[1:] = (u[1:] == u[:-1]) & (v[1:] == v[:-1]) & ((u[1:] != 0) | (v[1:] != 0))
+    bad = missing | fast | stale
+    spikes = np.zeros(u.size, bool)
+    if spike_mad > 0 and u.size >= 5:
+        for x in (u, v):
+            xx = np.where(bad, np.nan, x)
+            r = xx - _running_median5(xx)
+            ok = np.isfinite(r)
+            if ok.sum() < 5:
+                continue
+            scale = max(1.4826 * float(np.median(np.abs(r[ok]))), spike_floor_m_s)
+            spikes |= ok & (np.abs(np.where(ok, r, 0.0)) > spike_mad * scale)
+    spikes &= ~bad
+    bad |= spikes
+    return {"bad": bad, "missing": int(missing.sum()), "too_fast": int(fast.sum()),
+            "stale": int(stale.sum()), "spikes": int(spikes.sum())}
+
+
+def complementary_fusion(u_positions, u_doppler, *, fs_hz: float, crossover_hz: float = DEFAULT_CROSSOVER_HZ,
+                         order: int = 2):
+    """Positions at low frequency, Doppler above: ``u_F = u_D + L_c[u_P - u_D]``.
+
+    ``L_c`` is the zero-phase Butterworth (forward-backward, power gain
+    ``G = 1 / (1 + (f/f_c)^(2n))``) applied to the difference after removing its
+    mean; the mean is added back, so the segment-mean velocity is that of the
+    positions and ``G + (1 - G) = 1`` at every frequency (module docstring).
+
+    Parameters
+    ----------
+    u_positions : array_like, shape (n,) or (n, m)
+        Velocity from differenced positions (m/s), one segment; NaN at the ends
+        is allowed (the difference is held at its nearest finite value there).
+    u_doppler : array_like, same shape
+        Doppler velocity (m/s), finite.
+    fs_hz : float
+        Sampling frequency (Hz).
+    crossover_hz : float
+        Crossover frequency ``f_c`` (Hz), below Nyquist.
+    order : int
+        Butterworth order of one pass.
+
+    Returns
+    -------
+    ndarray
+        Fused velocity (m/s).
+
+    Examples
+    --------
+    A constant offset of the Doppler (its mean) is replaced by the positions' mean:
+
+    >>> up = np.full(600, 0.3)
+    >>> ud = 0.25 + 0.1 * np.sin(2 * np.pi * 0.2 * np.arange(600))
+    >>> uf = complementary_fusion(up, ud, fs_hz=1.0)
+    >>> round(float(uf.mean()), 3), round(float(np.std(uf - ud - 0.05)), 2)
+    (0.3, 0.0)
+    """
+    from scipy.signal import sosfiltfilt
+
+    from driftproc.stages.filter import butter_sos, settling_samples
+
+    up = np.asarray(u_positions, dtype=float)
+    ud = np.asarray(u_doppler, dtype=float)
+    if up.shape != ud.shape:
+        raise ValueError(f"u_positions and u_doppler differ in shape ({up.shape} and {ud.shape})")
+    if not np.all(np.isfinite(ud)):
+        raise ValueError("u_doppler must be finite (QC and fill it first)")
+    d = up - ud
+    d2 = d.reshape(d.shape[0], -1)
+    out = np.empty_like(d2)
+    n = d2.shape[0]
+    for j in range(d2.shape[1]):  # two axes
+        x = d2[:, j]
+        ok = np.isfinite(x)
+        if not ok.any():
+            raise ValueError("complementary_fusion: no finite position velocity in the segment")
+        idx = np.flatnonzero(ok)
+        x = np.interp(np.arange(n), idx, x[idx])  # ends held at the nearest finite value
+        m = x.mean()
+        if n < 2:
+            out[:, j] = m
+            continue
+        sos = butter_sos(cutoff_hz=crossover_hz, fs_hz=fs_hz, order=order)
+        pad = int(min(settling_samples(cutoff_hz=crossover_hz, fs_hz=fs_hz, order=order), n - 1))
+        out[:, j] = sosfiltfilt(sos, x - m, padtype="even", padlen=pad) + m if pad > 0 else m
+    return ud + out.reshape(d.shape)
+
+
+def doppler_fields(df: pd.DataFrame) -> dict:
+    """Which receiver velocity fields a table carries, per drifter, and at what rate.
+
+    Returns
+    -------
+    dict
+        ``{drifter: {"fields": [...], "samples": n, "rate_hz": r}}``: ``fields``
+        among ``"vel_e/vel_n"`` and ``"sog/cog"`` with at least one finite pair;
+        ``samples`` the rows with a Doppler velocity; ``rate_hz`` one over the
+        median interval between them (None with fewer than 2).
+    """
+    out: dict = {}
+    if len(df) == 0:
+        return out
+    cols = {k: df[k].to_numpy(dtype=float) if k in df.columns else None for k in ("sog", "cog", "vel_e", "vel_n")}
+    have_uv = np.zeros(len(df), bool)
+    have_sc = np.zeros(len(df), bool)
+    if cols["vel_e"] is not None and cols["vel_n"] is not None:
+        have_uv = np.isfinite(cols["vel_e"]) & np.isfinite(cols["vel_n"])
+    if cols["sog"] is not None and cols["cog"] is not None:
+        have_sc = np.isfinite(cols["sog"]) & np.isfinite(cols["cog"])
+    t_ns = pd.DatetimeIndex(pd.to_datetime(df["time"], utc=True)).as_unit("ns").asi8
+    codes, names = pd.factorize(df["drifter"])
+    for i, name in enumerate(names):
+        rows = codes == i
+        fields = [f for f, h in (("vel_e/vel_n", have_uv), ("sog/cog", have_sc)) if h[rows].any()]
+        any_ = (have_uv | have_sc) & rows
+        tt = t_ns[any_]
+        d = np.diff(tt)
+        d = d[d > 0]
+        out[str(name)] = {
+            "fields": fields,
+            "samples": int(any_.sum()),
+            "rate_hz": float(1e9 / np.median(d)) if d.size else None,
+        }
+    return out
+
+
 def velocity(
     df: pd.DataFrame,
     *,
     scheme: str = "centred",
+    source: str = "positions",
+    crossover_hz: float = DEFAULT_CROSSOVER_HZ,
+    crossover_order: int = 2,
+    max_speed_m_s: float = 5.0,
+    spike_mad: float = 8.0,
     shore_normal_deg: float | None = None,
     velocity_error_std_ms: dict | None = None,
-) -> pd.DataFrame:
+    filter_cutoff_hz: float | None = None,
+    filter_order: int = 5,
+) -> tuple[pd.DataFrame, dict]:
     """Velocity and acceleration of every segment of a (filtered) track.
 
     Parameters
     ----------
     df : DataFrame
         Table with ``drifter``, ``time``, ``easting``, ``northing``,
-        ``segment`` (output of the filter stage, or of gaps/surfing).
+        ``segment`` (output of the filter stage, or of gaps/surfing); for the
+        ``doppler`` and ``fused`` sources also ``vel_e``/``vel_n`` or
+        ``sog``/``cog``.
     scheme : {"centred", "five_point"}, default "centred"
         Paper eqs. 34/42, or fourth-order five-point stencils.
+    source : {"positions", "doppler", "fused"}, default "positions"
+        Differenced positions (the paper), the receiver's Doppler velocity, or
+        their complementary combination (module docstring).
+    crossover_hz : float, default 0.01
+        Crossover of the ``fused`` source (Hz).
+    crossover_order : int, default 2
+        Butterworth order of the crossover low-pass (one pass).
+    max_speed_m_s : float, default 5
+        Doppler QC: largest plausible speed (m/s).
+    spike_mad : float, default 8
+        Doppler QC: spike threshold in scaled MADs (0 disables).
     shore_normal_deg : float, optional
         Onshore bearing of the local frame, degrees clockwise from north; when
         given, ``u_cross`` (positive onshore) and ``u_long`` are added
@@ -145,38 +451,70 @@ def velocity(
         ``{"easting": s_e, "northing": s_n}``, 1-sigma velocity errors in m/s
         from a noise report; adds constant ``u_err`` and ``v_err`` columns
         (NaN where ``u`` is NaN).
+    filter_cutoff_hz, filter_order : float or None, int
+        The low-pass the positions went through (the filter stage's cutoff and
+        order; the chain fills them from the file's history).  The Doppler
+        velocity gets the same filter; ``None``: not filtered.
 
     Returns
     -------
-    DataFrame
+    frame : DataFrame
         A new table with ``u``, ``v`` (m/s, east and north), ``ax``, ``ay``
-        (m/s^2), ``speed`` (m/s) and the optional columns.  Samples without a
-        velocity (segment ends, ``segment = -1``) hold NaN.
+        (m/s^2), ``speed`` (m/s) and the optional columns; with a Doppler
+        source also ``doppler_filled`` (true where a rejected Doppler sample was
+        interpolated).  Samples without a velocity hold NaN.
+    report : dict
+        ``source``, ``scheme``, counts, mean and maximum speed, the Doppler
+        fields and rate per drifter (``doppler_fields``) and the Doppler QC counts.
 
     Raises
     ------
     SchemaError
-        Missing columns, NaN positions inside a segment, unsorted times.
+        Missing columns, NaN positions inside a segment, unsorted times; a
+        Doppler source for a drifter without velocity fields.
 
     Examples
     --------
     >>> t = pd.to_datetime(np.arange(5), unit="s", utc=True)
     >>> df = pd.DataFrame({"drifter": "D1", "time": t, "easting": 0.5 * np.arange(5.0),
     ...                    "northing": 0.0, "segment": 0})
-    >>> velocity(df)["u"].tolist()
-    [nan, 0.5, 0.5, 0.5, nan]
+    >>> out, rep = velocity(df)
+    >>> out["u"].tolist(), rep["source"]
+    ([nan, 0.5, 0.5, 0.5, nan], 'positions')
     """
     if scheme not in SCHEMES:
         raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}; got {scheme!r}")
+    if source not in SOURCES:
+        raise ValueError(f"source must be one of {', '.join(SOURCES)}; got {source!r}")
+    for name, val in (("crossover_hz", crossover_hz), ("max_speed_m_s", max_speed_m_s)):
+        if not (np.isfinite(val) and val > 0):
+            raise ValueError(f"{name} must be a positive number, got {val!r}")
+    if not (np.isfinite(spike_mad) and spike_mad >= 0):
+        raise ValueError(f"spike_mad must be >= 0, got {spike_mad!r}")
     if "segment" not in df.columns:
         raise SchemaError("velocity input has no 'segment' column; run `driftproc gaps` first")
     seg = df["segment"].to_numpy(dtype=np.int64)
     _, t_ns = validate_track(df, use=seg >= 0, what="velocity input")
     starts, stops = segment_bounds(df, what="velocity input")
+    fields = doppler_fields(df.loc[seg >= 0]) if source != "positions" else doppler_fields(df)
+    if source != "positions":
+        missing = [d for d, r in fields.items() if not r["fields"]]
+        if missing or not fields:
+            raise SchemaError(
+                f"velocity --source {source}: drifter {missing[0] if missing else '(none)'} has no receiver "
+                "velocity (no finite sog/cog or vel_e/vel_n); use --source positions"
+            )
     p = df[["easting", "northing"]].to_numpy(dtype=float)
     uv = np.full(p.shape, np.nan)
     acc = np.full(p.shape, np.nan)
     t0 = t_ns[0] if t_ns.size else 0
+    if source != "positions":
+        ud = np.column_stack(doppler_east_north(
+            *(df[c].to_numpy(dtype=float) if c in df.columns else None for c in ("sog", "cog", "vel_e", "vel_n"))))
+        if "interpolated" in df.columns:  # gap-filled rows carry no receiver velocity
+            ud[df["interpolated"].to_numpy(dtype=bool)] = np.nan
+        filled = np.zeros(len(df), bool)
+        qc_tot = {"missing": 0, "too_fast": 0, "stale": 0, "spikes": 0, "segments_without_doppler": 0}
     for a, b in zip(starts, stops):  # per segment; vectorised inside
         t = (t_ns[a:b] - t0) / _NS
         if scheme == "centred":
@@ -194,12 +532,38 @@ def velocity(
             else:
                 dt = 1.0
             uv[a:b], acc[a:b] = five_point_difference(p[a:b], dt)
+        if source == "positions":
+            continue
+        q = doppler_qc(ud[a:b, 0], ud[a:b, 1], max_speed_m_s=max_speed_m_s, spike_mad=spike_mad)
+        for k in ("missing", "too_fast", "stale", "spikes"):
+            qc_tot[k] += q[k]
+        good = ~q["bad"]
+        if good.sum() < 2:
+            qc_tot["segments_without_doppler"] += 1
+            uv[a:b] = np.nan
+            acc[a:b] = np.nan
+            continue
+        seg_ud = np.column_stack([np.interp(t, t[good], ud[a:b, j][good]) for j in range(2)])
+        filled[a:b] = q["bad"]
+        fs = 1.0 / float(np.median(np.diff(t))) if b - a > 1 else 1.0
+        if filter_cutoff_hz is not None and b - a > 1:
+            from driftproc.stages.filter import butter_lowpass
+
+            seg_ud = butter_lowpass(seg_ud, cutoff_hz=float(filter_cutoff_hz), fs_hz=fs, order=int(filter_order),
+                                    axis=0)
+        if source == "fused":
+            seg_ud = complementary_fusion(uv[a:b], seg_ud, fs_hz=fs, crossover_hz=crossover_hz,
+                                          order=crossover_order)
+        uv[a:b] = seg_ud
+        acc[a:b] = centred_difference(seg_ud, t)[0]
     out = df.copy(deep=False)  # new columns replace, never write into, the input's arrays
     out["u"] = uv[:, 0]
     out["v"] = uv[:, 1]
     out["ax"] = acc[:, 0]
     out["ay"] = acc[:, 1]
     out["speed"] = np.hypot(uv[:, 0], uv[:, 1])
+    if source != "positions":
+        out["doppler_filled"] = filled
     if shore_normal_deg is not None:
         out["u_cross"], out["u_long"] = velocity_to_local(uv[:, 0], uv[:, 1], shore_normal_deg=shore_normal_deg)
     if velocity_error_std_ms is not None:
@@ -215,10 +579,18 @@ def velocity(
         out["u_err"] = np.where(ok, se, np.nan)
         out["v_err"] = np.where(ok, sn, np.nan)
     ok = np.isfinite(uv[:, 0])
-    out.attrs["report"] = {
+    report = {
+        "source": source,
         "scheme": scheme,
         "samples_with_velocity": int(ok.sum()),
         "mean_speed_ms": float(np.nanmean(out["speed"])) if ok.any() else None,
         "max_speed_ms": float(np.nanmax(out["speed"])) if ok.any() else None,
+        "doppler_fields": fields,
     }
-    return out
+    if source != "positions":
+        report["doppler_qc"] = {**qc_tot, "filled": int(filled.sum())}
+        report["doppler_filter_cutoff_hz"] = None if filter_cutoff_hz is None else float(filter_cutoff_hz)
+    if source == "fused":
+        report["crossover_hz"] = float(crossover_hz)
+        report["crossover_order"] = int(crossover_order)
+    return out, report
