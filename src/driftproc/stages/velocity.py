@@ -39,7 +39,7 @@ over ground (NMEA RMC, ``sog``, ``cog``)::
 
 QC'd (:func:`doppler_qc`: no value, speed above ``max_speed_m_s``, a non-zero
 value repeated exactly from the previous epoch (stale output), a spike further
-than ``spike_mad`` scaled MADs from a 5-sample running median), the rejected
+than ``spike_mad`` scaled MADs of the segment from a 5-sample running median), the rejected
 samples interpolated linearly in time within their segment (column
 ``doppler_filled``), then low-passed with the track's filter (the same
 zero-phase Butterworth, cutoff and order as the filter stage,
@@ -246,9 +246,12 @@ def doppler_qc(u_m_s, v_m_s, *, max_speed_m_s: float = 5.0, spike_mad: float = 8
     A sample is rejected when it is missing (NaN), faster than ``max_speed_m_s``,
     *stale* (a non-zero ``(u, v)`` repeated exactly from the previous epoch: the
     receiver re-sent its last solution; exact zeros are kept, they are a receiver
-    at rest or in static hold), or a *spike*: on either axis further than
-    ``spike_mad * max(1.4826 MAD, spike_floor_m_s)`` from the 5-sample running
-    median (MAD of the residuals from that median over the segment).
+    at rest or in static hold), or a *spike*: on either axis further from the
+    5-sample running median than ``spike_mad * max(1.4826 MAD, spike_floor_m_s)``,
+    with the MAD of the segment's velocities about their median.  The local test
+    keeps sustained fast motion (a surfing drifter: the running median follows
+    it); the global scale keeps wave crests, which are never many standard
+    deviations of the segment's velocity from their neighbours.
 
     Parameters
     ----------
@@ -288,11 +291,12 @@ def doppler_qc(u_m_s, v_m_s, *, max_speed_m_s: float = 5.0, spike_mad: float = 8
     if spike_mad > 0 and u.size >= 5:
         for x in (u, v):
             xx = np.where(bad, np.nan, x)
-            r = xx - _running_median5(xx)
-            ok = np.isfinite(r)
+            ok = np.isfinite(xx)
             if ok.sum() < 5:
                 continue
-            scale = max(1.4826 * float(np.median(np.abs(r[ok]))), spike_floor_m_s)
+            dev = xx[ok] - np.median(xx[ok])
+            scale = max(1.4826 * float(np.median(np.abs(dev))), spike_floor_m_s)
+            r = xx - _running_median5(xx)
             spikes |= ok & (np.abs(np.where(ok, r, 0.0)) > spike_mad * scale)
     spikes &= ~bad
     bad |= spikes
