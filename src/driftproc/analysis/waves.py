@@ -54,7 +54,10 @@ Quality flags (``quality`` column, ``;``-separated, ``ok`` when none):
 analysed), ``gappy`` (more than ``max_filled_fraction`` of the samples
 gap-filled or Doppler-rejected), ``surfing`` (inside a surfing event: the
 drifter is carried by a bore, not moved by orbital motion), ``rate`` (the rate
-cannot resolve the band: ``fs < 2 f_max_hz``; not analysed), ``dir_ambiguous``.
+cannot resolve the band: ``fs < 2 f_max_hz``; not analysed), ``dir_ambiguous``,
+``no_peak`` (the maximum of E is in the lowest band of the statistics: a red
+spectrum, receiver noise or motion slower than waves, not a sea; GPSwaves
+falls back to the energy period when Tp > 18 s and voids the burst above 20 s).
 
 References
 ----------
@@ -299,7 +302,8 @@ def wave_statistics(spec: dict, *, depth_m: float | None, f_min_hz: float = 0.05
     dict
         Bulk ``hs_m``, ``tp_s``, ``te_s``, ``tm01_s``, ``dir_deg`` (from,
         clockwise from north), ``dp_deg`` (at the peak band), ``spread_deg``,
-        ``a1``, ``b1``, ``a2``, ``b2`` (energy-weighted), ``dir_method``; and per
+        ``a1``, ``b1``, ``a2``, ``b2`` (energy-weighted), ``dir_method``,
+        ``peak_at_band_edge`` (the maximum of E is the band's lowest frequency); and per
         band ``energy_m2_hz``, ``a1_f`` ... ``b2_f``, ``dir_f_deg``,
         ``spread_f_deg``, ``in_band``.
 
@@ -376,6 +380,7 @@ def wave_statistics(spec: dict, *, depth_m: float | None, f_min_hz: float = 0.05
         "spread_deg": float(np.degrees(spread)),
         "a1": A1, "b1": B1, "a2": A2, "b2": B2,
         "dir_axis_deg": float(np.mod(_from_deg(theta2), 180.0)),
+        "peak_at_band_edge": bool(m0 > 0 and ip == int(np.flatnonzero(band)[0])),
         "dir_method": method,
         "frequency_hz": f,
         "bandwidth_hz": df,
@@ -566,6 +571,8 @@ def waves_from_track(
                                  shore_normal_deg=shore_normal_deg)
             if st["dir_method"] == "a2b2_ambiguous":
                 flags.append("dir_ambiguous")
+            if st["peak_at_band_edge"]:
+                flags.append("no_peak")
             start = pd.Timestamp(t_ns[a + s0], tz="UTC")
             end = pd.Timestamp(t_ns[a + s1 - 1], tz="UTC")
             row = {
