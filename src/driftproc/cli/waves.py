@@ -75,6 +75,7 @@ def waves(input, output, depth_m, deep_water, source, vertical, burst_s, window_
     OUTDIR/waves.csv, waves.json (with the spectra) and wave_spectra.png.
     """
     from driftproc.analysis.waves import waves_from_track
+    from driftproc.errors import OutputError
     from driftproc.io.stagefile import atomic_write, check_output_path, jsonable, provenance_record, read_stage
     from driftproc.plots.waves import plot_wave_spectra
 
@@ -85,8 +86,9 @@ def waves(input, output, depth_m, deep_water, source, vertical, burst_s, window_
         raise click.UsageError("give --depth-m or --deep-water, not both")
     outdir = Path(output)
     targets = [outdir / name for name in OUTPUT_FILES]
-    for t in targets:
-        check_output_path(t, overwrite, [input])
+    if outdir.exists():  # (check_output_path would create a missing folder: nothing is made before the analysis)
+        for t in targets:
+            check_output_path(t, overwrite, [input])
     df, meta = read_stage(input, requires="gaps")
     if shore_normal_deg is None and meta.frame and meta.frame.get("shore_normal_deg") is not None:
         shore_normal_deg = float(meta.frame["shore_normal_deg"])
@@ -114,7 +116,10 @@ def waves(input, output, depth_m, deep_water, source, vertical, burst_s, window_
         "figure": OUTPUT_FILES[2],
     }
     text_json = json.dumps(jsonable(out), indent=1, allow_nan=False)
-    outdir.mkdir(parents=True, exist_ok=True)
+    try:
+        outdir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(f"{outdir}: cannot create the output folder: {e.strerror or e}") from None
     plot_wave_spectra(res.spectra, targets[2])
     atomic_write(targets[1], lambda f: f.write(text_json + "\n"), mode="w")
     atomic_write(targets[0], lambda f: f.write(text_csv), mode="w")
