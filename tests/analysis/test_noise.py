@@ -603,7 +603,8 @@ def test_sample_stationary_statistics_match_truth(sample_report):
     q = geo.quantisation_m(truth["true_position"]["lat"])
     np.testing.assert_allclose([rep["quantisation_easting_m"], rep["quantisation_northing_m"]], q, rtol=1e-6)
     assert rep["detected_resolution_arcmin"] == 1e-4
-    assert codes(rep) == {"no_deployment"}
+    # the synthetic logger writes RMC speed 0.0: no Doppler measurement, said so rather than analysed
+    assert codes(rep) == {"no_deployment", "doppler_skipped"} and rep["doppler"] is None
 
 
 def test_sample_stationary_spectrum_and_velocity_error_match_truth(sample_report):
@@ -683,3 +684,65 @@ def test_regular_runs_keep_every_real_sample(steps, max_fill):
     assert sum(r["n_filled"] for r in runs) == grid_t.size - t.size
     gaps = np.diff(t) - 1
     assert grid_t.size - t.size == int(gaps[gaps <= max_fill].sum())
+
+
+# ----------------------------------------------------------------------------- Doppler velocity error
+def test_doppler_error_of_a_still_receiver_white_noise():
+    """A still receiver whose Doppler velocity has white noise of 3 cm/s per axis (truth: zero velocity).
+
+    Measured: std 0.03 m/s and a flat spectrum 2 sigma^2 dt; the positions' velocity error (1 m white
+    position noise, centred differences) is sigma_x / (sqrt(2) dt) = 0.71 m/s unfiltered.  The
+    spectra 2 sigma_x^2 sin^2(2 pi f dt) / dt and 2 sigma_d^2 dt cross at
+    f_x = asin(sigma_d dt / sigma_x) / (2 pi dt) = 0.00478 Hz.
+    """
+    rng = np.random.default_rng(4)
+    n, sd = 4096, 0.03
+    e, nn = rng.standard_normal(n), rng.standard_normal(n)
+    df = track(380000.0 + e, 6460000.0 + nn)
+    ue, vn = sd * rng.standard_normal(n), sd * rng.standard_normal(n)
+    df["sog"], df["cog"] = np.hypot(ue, vn), np.degrees(np.arctan2(ue, vn)) % 360
+    rep = nz.analyse_stationary(df)
+    dp = rep["doppler"]
+    np.testing.assert_allclose([dp["std_east_m_s"], dp["std_north_m_s"]], sd, rtol=0.05)
+    np.testing.assert_allclose([dp["mean_east_m_s"], dp["mean_north_m_s"]], 0.0, atol=3 * sd / np.sqrt(n))
+    psd = dp["spectra"]["doppler_psd_east_m2_s2_hz"]
+    np.testing.assert_allclose(np.median(psd), 2 * sd**2, rtol=0.1)
+    unf = dp["velocity_error_std_unfiltered_m_s"]
+    np.testing.assert_allclose(unf["positions"]["east"], 1 / np.sqrt(2), rtol=0.1)
+    np.testing.assert_allclose(unf["doppler"]["east"], sd, rtol=0.1)
+    np.testing.assert_allclose(dp["crossover_hz"], np.arcsin(sd) / (2 * np.pi), rtol=0.2)
+    by = dp["velocity_error_std_by_cutoff_m_s"]
+    assert all(d < p for d, p in zip(by["doppler_east"], by["positions_east"]))
+    assert dp["fields"]["R1"] == {"fields": ["sog/cog"], "samples": n, "rate_hz": 1.0}
+
+
+def test_doppler_fields_absent_or_all_zero():
+    rng = np.random.default_rng(5)
+    df = track(380000.0 + rng.standard_normal(2000), 6460000.0 + rng.standard_normal(2000))
+    assert nz.analyse_stationary(df)["doppler"] is None  # no Doppler fields at all
+    df["sog"], df["cog"] = 0.0, 0.0
+    rep = nz.analyse_stationary(df)
+    assert rep["doppler"] is None and "doppler_skipped" in codes(rep)
+
+
+MICROSWIFT = REPO.parent / "shared" / "external" / "microSWIFT"
+
+
+@pytest.mark.skipif(not MICROSWIFT.exists(), reason="../shared/external/microSWIFT not present")
+def test_doppler_error_of_the_microswift_bench_burst():
+    """Real 4 Hz u-blox bench burst (3-5 satellites): the RMC speed/course is the velocity error.
+
+    Independent check: its variance equals the integral of its measured spectrum, and it is far
+    smaller than the velocity error that differencing these (17 m scatter) positions would leave.
+    """
+    from driftproc.stages.ingest import ingest
+
+    res = ingest([MICROSWIFT / "006_GPS_21Sep2020_13:36:26UTC_burst_12.dat"])
+    rep = nz.analyse_stationary(res.track)
+    dp = rep["doppler"]
+    assert dp["fields"][next(iter(dp["fields"]))]["rate_hz"] == pytest.approx(4.0)
+    unf = dp["velocity_error_std_unfiltered_m_s"]
+    for ax in ("east", "north"):
+        assert unf["doppler"][ax] < 0.5 * unf["positions"][ax]
+        assert 0.1 < dp[f"std_{ax}_m_s"] < 0.4
+    assert 0.002 < dp["crossover_hz"] < 0.02

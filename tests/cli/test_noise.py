@@ -223,3 +223,17 @@ def test_sample_data_end_to_end(runner, tmp_path):
     assert rep["cutoff_hz"] is not None and f[0] <= rep["cutoff_hz"] <= f[-1]
     lo, hi = rep["cutoff_interval_hz"]["easting"]
     assert lo <= rep["cutoff_easting_hz"] <= hi
+
+
+MICROSWIFT = REPO.parent / "shared" / "external" / "microSWIFT"
+
+
+@pytest.mark.skipif(not MICROSWIFT.exists(), reason="../shared/external/microSWIFT not present")
+def test_noise_on_a_log_with_doppler_writes_its_velocity_error(runner, tmp_path):
+    log_ = MICROSWIFT / "006_GPS_21Sep2020_13:36:26UTC_burst_12.dat"
+    res = runner.invoke(cli, ["noise", str(log_), "-o", str(tmp_path / "n")])
+    assert res.exit_code == 0, res.output
+    assert "Doppler velocity" in res.output and "crossover" in res.output
+    rep = json.loads((tmp_path / "n" / "noise.json").read_text())
+    assert rep["doppler"]["crossover_hz"] > 0 and rep["figures"]["doppler"] == "doppler_spectra.png"
+    assert (tmp_path / "n" / "doppler_spectra.png").stat().st_size > 1000

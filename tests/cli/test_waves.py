@@ -95,6 +95,6 @@ def test_velocity_source_fused_reports_fields_and_rate(gaps_file, tmp_path):
 
     v, meta = read_stage(vp)
     rec = meta.history[-1]
-    assert rec["parameters"]["source"] == "fused" and rec["parameters"]["crossover_hz"] == 0.005
+    assert rec["parameters"]["source"] == "fused" and rec["parameters"]["crossover_hz"] == 0.01
     assert meta.extra["velocity"]["doppler_filter_cutoff_hz"] == 0.2  # the track's filter, from its history
     assert np.isfinite(v["u"]).all()

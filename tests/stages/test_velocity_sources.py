@@ -65,4 +65,4 @@ def test_fused_mean_is_the_positions_mean(drifter):
     np.testing.assert_allclose(np.nanmean(dop["u"] - dop["u_true"]), 0.05, atol=0.005)
     np.testing.assert_allclose(np.nanmean(fus["u"] - fus["u_true"]), np.nanmean(pos["u"] - pos["u_true"]),
                                atol=1e-3)
-    assert rep["crossover_hz"] == 0.005
+    assert rep["crossover_hz"] == 0.01

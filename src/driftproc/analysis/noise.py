@@ -85,6 +85,7 @@ __all__ = [
     "fitness_warnings",
     "analyse_stationary",
     "deployment_runs",
+    "doppler_error_analysis",
 ]
 
 log = logging.getLogger(__name__)
@@ -763,6 +764,158 @@ def _processing_errors(spec: dict, dt_s: float, cutoff_hz: float | None, order: 
     return out
 
 
+def _doppler_runs(g: pd.DataFrame, p: NoiseParams, dt: float):
+    """Doppler velocity (m/s) of one stationary receiver on the regular grid: runs, samples, QC counts."""
+    from driftproc.stages.velocity import doppler_east_north, doppler_qc
+
+    g = g.sort_values("time", kind="stable")
+    t = _time_s(g["time"])
+    rej = g["rejected"].to_numpy(dtype=bool) if "rejected" in g else np.zeros(len(g), bool)
+    use = ~rej & ~pd.Series(t).duplicated().to_numpy()
+    u, v = doppler_east_north(*(g[c].to_numpy(dtype=float) if c in g.columns else None
+                                for c in ("sog", "cog", "vel_e", "vel_n")))
+    t, u, v = t[use], u[use], v[use]
+    q = doppler_qc(u, v)
+    u = np.where(q["bad"], np.nan, u)
+    v = np.where(q["bad"], np.nan, v)
+    runs = regular_runs(t, [u, v], dt_s=dt, max_fill_s=p.max_fill_s)
+    ok = np.isfinite(u) & np.isfinite(v)
+    return runs, u[ok], v[ok], {k: q[k] for k in ("missing", "stale", "spikes", "too_fast")}
+
+
+def doppler_error_analysis(track: pd.DataFrame, position_spectra: dict, *, dt_s: float, params: NoiseParams,
+                           deployment_info: dict | None = None) -> dict | None:
+    """Velocity error of the receiver's Doppler velocity, measured on a stationary log.
+
+    A still receiver's Doppler velocity (RMC speed and course, UBX velN/velE,
+    :func:`driftproc.stages.velocity.doppler_east_north`) is its velocity error.
+    Next to it, the velocity error the paper's method leaves, predicted from the
+    position-error spectrum ``P_E``: centred differences give
+    ``S_P(f) = P_E(f) sin^2(2 pi f dt) / dt^2`` (eq. 36), while the Doppler error
+    ``S_D(f)`` is measured directly (no differencing).  After the zero-phase
+    filter of cutoff ``f_c`` the error standard deviations are
+    ``sqrt(int S |H|^4 df)``, tabulated per cutoff for both.
+
+    ``crossover_hz`` is the first frequency, from the lowest up, where ``S_D``
+    falls below ``S_P`` (``driftproc velocity --source fused --crossover-hz``
+    should be at or above it; ``None`` when the Doppler error is already the
+    smaller at the lowest resolved frequency, listed as ``crossover_below_hz``).
+    With a deployment, the Doppler cutoff is where the deployment's velocity
+    signal ``(2 pi f)^2 P_signal(f)`` falls below ``threshold * S_D`` (eq. 45
+    without the differencing coefficient); the positions' cutoff is the paper's.
+
+    Returns
+    -------
+    dict or None
+        None when the log has no Doppler fields; ``{"skipped": reason}`` when
+        they hold no measurement (nearly all exact zeros: static hold); else ``n_samples``,
+        ``mean_east_m_s``, ``mean_north_m_s`` (bias), ``std_east_m_s``,
+        ``std_north_m_s``, ``rms_speed_m_s``, ``speed_p95_m_s``, ``qc`` counts,
+        ``spectra`` (``frequency_hz``, ``doppler_psd_{axis}_m2_s2_hz``,
+        ``positions_psd_{axis}_m2_s2_hz``), ``velocity_error_std_by_cutoff_m_s``
+        (``cutoff_hz`` and per source and axis), ``velocity_error_std_unfiltered_m_s``,
+        ``crossover_hz``, ``cutoff_doppler_hz`` and ``fields`` (per receiver, with rates).
+    """
+    from driftproc.analysis.error_budget import (
+        butterworth_zero_phase_power,
+        centred_difference_power,
+    )
+    from driftproc.stages.velocity import doppler_fields
+
+    fields = doppler_fields(track.assign(drifter=track["drifter"]) if "drifter" in track else
+                            track.assign(drifter="receiver"))
+    if not any(r["fields"] for r in fields.values()):
+        return None
+    tr = track if "drifter" in track else track.assign(drifter="receiver")
+    runs, us, vs, qc = [], [], [], {"missing": 0, "stale": 0, "spikes": 0, "too_fast": 0}
+    for rid, g in tr.groupby("drifter", sort=True):
+        if not fields.get(str(rid), {}).get("fields"):
+            continue
+        r, u, v, q = _doppler_runs(g, params, dt_s)
+        runs += r
+        us.append(u)
+        vs.append(v)
+        for k in qc:
+            qc[k] += q[k]
+    u, v = np.concatenate(us), np.concatenate(vs)
+    if u.size < 2:
+        return {"skipped": "the Doppler velocity has fewer than 2 usable samples"}
+    zero = float(np.mean((u == 0) & (v == 0)))
+    if zero > params.static_hold_fraction:
+        return {"skipped": (
+            f"{100 * zero:.0f} % of the Doppler velocities are exactly zero: the receiver holds its "
+            "velocity at zero when still (static hold) or the logger writes no speed; its Doppler "
+            "error cannot be measured from this log")}
+    nper = position_spectra["easting"].nperseg
+    fs = 1.0 / dt_s
+    long_runs = [r for r in runs if r["time_s"].size >= nper]
+    if not long_runs:
+        raise AnalysisError(f"no continuous run of Doppler velocity is {nper * dt_s:g} s long (the Welch segment)")
+    f = position_spectra["easting"].frequency_hz
+    keep = f <= 0.5 * fs + 1e-12
+    f = f[keep]
+    D2 = centred_difference_power(f, dt_s=dt_s)
+    out: dict[str, Any] = {
+        "fields": fields,
+        "n_samples": int(u.size),
+        "mean_east_m_s": float(np.mean(u)),
+        "mean_north_m_s": float(np.mean(v)),
+        "std_east_m_s": float(np.std(u, ddof=1)),
+        "std_north_m_s": float(np.std(v, ddof=1)),
+        "rms_speed_m_s": float(np.sqrt(np.mean(u * u + v * v))),
+        "speed_p95_m_s": float(np.quantile(np.hypot(u, v), 0.95)),
+        "qc": qc,
+        "spectra": {"frequency_hz": f},
+    }
+    table_fc = [fc for fc in _TABLE_CUTOFFS_HZ if fc < 0.5 * fs]
+    by = {"cutoff_hz": table_fc}
+    unf: dict[str, dict] = {"doppler": {}, "positions": {}}
+    ratio_parts = []
+    for i, (ax, vax) in enumerate((("easting", "east"), ("northing", "north"))):
+        sd = pooled_welch([r["values"][i] for r in long_runs], fs_hz=fs, nperseg=nper,
+                          confidence=params.confidence).psd[keep]
+        sp = position_spectra[ax].psd[keep] * D2
+        out["spectra"][f"doppler_psd_{vax}_m2_s2_hz"] = sd
+        out["spectra"][f"positions_psd_{vax}_m2_s2_hz"] = sp
+        ratio_parts.append((sd, sp))
+
+        def std(S, fc):
+            g = np.ones_like(f) if fc is None else butterworth_zero_phase_power(
+                f, cutoff_hz=fc, fs_hz=fs, order=params.filter_order)
+            return float(np.sqrt(np.trapezoid(np.r_[0.0, S * g], np.r_[0.0, f])))
+
+        by[f"doppler_{vax}"] = [std(sd, fc) for fc in table_fc]
+        by[f"positions_{vax}"] = [std(sp, fc) for fc in table_fc]
+        unf["doppler"][vax] = std(sd, None)
+        unf["positions"][vax] = std(sp, None)
+    out["velocity_error_std_by_cutoff_m_s"] = by
+    out["velocity_error_std_unfiltered_m_s"] = unf
+    sd_tot = ratio_parts[0][0] + ratio_parts[1][0]
+    sp_tot = ratio_parts[0][1] + ratio_parts[1][1]
+    out["crossover_hz"] = out["crossover_below_hz"] = None
+    try:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c = resolvable_cutoff(f, sd_tot / sp_tot, threshold=1.0)
+        out["crossover_hz"] = float(c.cutoff_hz) if c.rule == "first_downcrossing" else None
+        out["crossover_below_hz"] = float(f[0]) if c.rule == "below_at_lowest" else None
+    except AnalysisError:  # no finite ratio (e.g. zero spectra)
+        pass
+    out["cutoff_doppler_hz"] = None
+    if deployment_info is not None:
+        fd = deployment_info["frequency_hz"]
+        sig = (2 * np.pi * fd) ** 2 * (deployment_info["signal_psd_easting_m2_hz"]
+                                        + deployment_info["signal_psd_northing_m2_hz"])
+        noise_d = np.interp(fd, f, sd_tot, left=np.nan, right=np.nan)
+        try:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                cd = resolvable_cutoff(fd, sig / noise_d, threshold=params.threshold)
+            out["cutoff_doppler_hz"] = float(cd.cutoff_hz) if np.isfinite(cd.cutoff_hz) else None
+            out["cutoff_doppler_rule"] = cd.rule
+        except AnalysisError:
+            out["cutoff_doppler_rule"] = "no finite ratio"
+    return out
+
+
 def analyse_stationary(
     track: pd.DataFrame,
     *,
@@ -908,6 +1061,12 @@ def analyse_stationary(
         report["spectra"][f"error_ci_high_{ax}_m2_hz"] = spec[ax].ci_high
     if dep is not None:
         report["deployment"] = dep["info"]
+    dop = doppler_error_analysis(tr, spec, dt_s=dt, params=p,
+                                 deployment_info=dep["info"] if dep is not None else None)
+    if dop is not None and "skipped" in dop:
+        warnings.append(_warn("doppler_skipped", dop["skipped"]))
+        dop = None
+    report["doppler"] = dop
     rid = np.concatenate([np.full(rec["_dev"][0].size, k, dtype=object) for k, rec in good.items()])
     report["_scatter"] = {"easting_m": pe, "northing_m": pn, "receiver": rid}
     return report

@@ -16,6 +16,8 @@ log = logging.getLogger(__name__)
 
 #: files written into OUTDIR
 OUTPUT_FILES = ("noise.json", "fig8_scatter.png", "fig9_spectra.png")
+#: written too when the stationary log carries Doppler velocity fields
+DOPPLER_FIGURE = "doppler_spectra.png"
 
 
 def _fraction(ctx, param, value):
@@ -88,6 +90,24 @@ def format_report(rep: dict) -> str:
         lines.append(f"  Allan deviation    at tau = {al['tau_s'][0]:g} s: E {al['adev_easting_m'][0]:.3f}, "
                      f"N {al['adev_northing_m'][0]:.3f} m; minimum at tau = {al['tau_s'][i]:g} s: "
                      f"E {al['adev_easting_m'][i]:.3f}, N {al['adev_northing_m'][i]:.3f} m")
+    dp = rep.get("doppler")
+    if dp:
+        du, pu = dp["velocity_error_std_unfiltered_m_s"]["doppler"], dp["velocity_error_std_unfiltered_m_s"]["positions"]
+        fx = dp.get("crossover_hz")
+        lines += [
+            f"  Doppler velocity   {dp['n_samples']} samples; bias E {dp['mean_east_m_s']:+.3f}, "
+            f"N {dp['mean_north_m_s']:+.3f} m/s; std E {dp['std_east_m_s']:.3f}, N {dp['std_north_m_s']:.3f} m/s; "
+            f"rms speed {dp['rms_speed_m_s']:.3f} m/s",
+            f"  velocity error     unfiltered: Doppler E {du['east']:.3f}, N {du['north']:.3f} m/s (measured); "
+            f"positions E {pu['east']:.3f}, N {pu['north']:.3f} m/s (predicted from the position error)",
+            "  crossover          " + (f"{fx:.3g} Hz (Doppler error below the positions' above it; "
+                                      "`velocity --source fused --crossover-hz`)" if fx else
+                                      f"below {dp['crossover_below_hz']:.3g} Hz (Doppler error the smaller "
+                                      "at every resolved frequency)" if dp.get("crossover_below_hz") else "n/a"),
+        ]
+        if dp.get("cutoff_doppler_hz") is not None:
+            lines.append(f"  Doppler cutoff     {dp['cutoff_doppler_hz']:.4g} Hz (deployment velocity SNR "
+                         f"{rep['threshold']:g}); positions {_fmt(rep['cutoff_hz'], '.4g')} Hz")
     if rep["warnings"]:
         lines.append(f"  warnings           {len(rep['warnings'])}: "
                      + ", ".join(dict.fromkeys(w["code"] for w in rep["warnings"])))
@@ -150,7 +170,7 @@ def noise(ctx, stationary_logs, output, deployment, threshold, segment_s, confid
 
     from driftproc.analysis.noise import NoiseParams, analyse_stationary
     from driftproc.io.stagefile import atomic_write, check_output_path, provenance_record, read_stage
-    from driftproc.plots.noise import plot_scatter, plot_spectra
+    from driftproc.plots.noise import plot_doppler, plot_scatter, plot_spectra
 
     params = NoiseParams(
         threshold=threshold, segment_s=segment_s, confidence=confidence, max_fill_s=max_fill_s,
@@ -190,12 +210,17 @@ def noise(ctx, stationary_logs, output, deployment, threshold, segment_s, confid
         dep, _ = read_stage(deployment, requires="ingest", before="surfing")
 
     rep = analyse_stationary(track, deployment=dep, params=params)
+    doppler_png = outdir / DOPPLER_FIGURE
+    if rep.get("doppler") and outdir.exists():
+        check_output_path(doppler_png, overwrite, list(stationary_logs))
     for w in rep["warnings"]:
         log.warning("%s", w["message"])
 
     outdir.mkdir(parents=True, exist_ok=True)
     plot_scatter(rep, targets[1])
     plot_spectra(rep, targets[2])
+    if rep.get("doppler"):
+        plot_doppler(rep, doppler_png)
     rec = provenance_record(
         "noise", params.to_dict(), inputs=list(stationary_logs) + ([deployment] if deployment else []),
         summary={"n_fixes": rep["n_fixes"], "cutoff_hz": rep["cutoff_hz"]},
@@ -209,10 +234,12 @@ def noise(ctx, stationary_logs, output, deployment, threshold, segment_s, confid
         "crs_epsg": sorted(e for e in epsgs if e is not None),
         **out,
         "provenance": rec,
-        "figures": {"fig8": OUTPUT_FILES[1], "fig9": OUTPUT_FILES[2]},
+        "figures": {"fig8": OUTPUT_FILES[1], "fig9": OUTPUT_FILES[2],
+                    **({"doppler": DOPPLER_FIGURE} if rep.get("doppler") else {})},
     }
     text = json.dumps(jsonable(out), indent=1, allow_nan=False)
     atomic_write(targets[0], lambda f: f.write(text + "\n"), mode="w")
     _umask_permissions(targets)
     click.echo(format_report(rep))
-    click.echo(f"wrote {targets[0]}, {targets[1].name}, {targets[2].name}")
+    click.echo(f"wrote {targets[0]}, {targets[1].name}, {targets[2].name}"
+               + (f", {DOPPLER_FIGURE}" if rep.get("doppler") else ""))

@@ -170,7 +170,7 @@ def filter_cmd(input, output, cutoff_hz, order, min_length_s, settle_tol, noise_
               show_default=True,
               help="Differenced positions (paper), the receiver's Doppler velocity (sog/cog, velN/velE), "
                    "or positions below --crossover-hz and Doppler above.")
-@click.option("--crossover-hz", type=float, default=0.005, show_default=True, callback=positive,
+@click.option("--crossover-hz", type=float, default=0.01, show_default=True, callback=positive,
               help="Crossover of --source fused (Hz); `driftproc noise` reports one for a receiver.")
 @click.option("--crossover-order", type=click.IntRange(1, 10), default=2, show_default=True,
               help="Butterworth order of the crossover low-pass.")

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_scatter", "plot_spectra"]
+__all__ = ["plot_scatter", "plot_spectra", "plot_doppler"]
 
 
 def _pyplot():
@@ -167,6 +167,46 @@ def plot_spectra(report: dict, path: str | os.PathLike, *, dpi: int = 100) -> Pa
     b.grid(True, which="both", lw=0.3)
     b.legend(fontsize=7)
     fig.subplots_adjust(left=0.13, right=0.97, bottom=0.07, top=0.96, hspace=0.12)
+    try:
+        return _save(fig, path, dpi)
+    finally:
+        plt.close(fig)
+
+
+def plot_doppler(report: dict, path: str | os.PathLike, *, dpi: int = 100) -> Path:
+    """Velocity-error spectra of a stationary receiver: its Doppler velocity, measured, next to the
+    centred-difference velocity error predicted from its position error, with the crossover marked.
+
+    Parameters
+    ----------
+    report : dict
+        Output of ``analyse_stationary`` with a ``"doppler"`` section (the log has Doppler fields).
+    path : path
+        PNG to write (atomically).
+    """
+    plt = _pyplot()
+    dp = report["doppler"]
+    sp = dp["spectra"]
+    f = np.asarray(sp["frequency_hz"], dtype=float)
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    for axis, c in (("east", "C0"), ("north", "C3")):
+        ax.loglog(f, _pos(sp[f"doppler_psd_{axis}_m2_s2_hz"]), color=c, lw=1.3, label=f"Doppler, measured, {axis}")
+        ax.loglog(f, _pos(sp[f"positions_psd_{axis}_m2_s2_hz"]), color=c, lw=1.0, ls="--",
+                  label=f"differenced positions, predicted, {axis}")
+    lo = np.nanmin([np.nanmin(_pos(sp[f"doppler_psd_{a}_m2_s2_hz"])) for a in ("east", "north")])
+    if np.isfinite(lo):
+        ax.set_ylim(bottom=lo / 10)  # the differencing gain falls to zero at Nyquist
+    fx = dp.get("crossover_hz")
+    if fx:
+        ax.axvline(fx, color="k", lw=0.9, alpha=0.7)
+        ax.text(fx, ax.get_ylim()[0], f" crossover {fx:.3g} Hz", fontsize=7, va="bottom")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("velocity error PSD (m$^2$ s$^{-2}$ Hz$^{-1}$)")
+    ax.set_title(f"Stationary receiver: Doppler velocity error, rms speed {dp['rms_speed_m_s']:.3f} m/s",
+                 fontsize=9)
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
     try:
         return _save(fig, path, dpi)
     finally:

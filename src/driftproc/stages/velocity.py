@@ -68,10 +68,11 @@ wherever ``G`` is close to 1.  So the crossover is chosen at or above ``f_x``:
 ``driftproc noise`` reports ``f_x`` for a stationary log with Doppler fields
 (``doppler.crossover_hz``).  For stand-alone GPS with the paper's error model
 (1.24 m / 1.98 m, tau = 90 s) and white Doppler noise of 3 cm/s, ``f_x`` is about
-3e-4 Hz; on the microSWIFT bench logs (a receiver with 3-5 satellites, Doppler
-error 0.2-0.7 m/s and red) the two spectra meet near 0.004 Hz (docs/waves.md).
-The default ``crossover_hz = 0.005`` lies above both: positions carry periods
-longer than about 200 s, the Doppler everything above 0.01 Hz (``1 - G > 0.94``).
+3e-4 Hz; on the three microSWIFT bench bursts (a receiver with 3-5 satellites,
+Doppler error 0.2-0.7 m/s and red) the measured crossings lie between 0.003 and
+0.008 Hz (docs/waves.md).  The default ``crossover_hz = 0.01`` lies above all of
+them: positions carry periods longer than 100 s, the Doppler everything above
+0.02 Hz (``1 - G > 0.94`` there).
 """
 
 from __future__ import annotations
@@ -99,7 +100,7 @@ __all__ = [
 SCHEMES = ("centred", "five_point")
 SOURCES = ("positions", "doppler", "fused")
 #: default crossover of the positions/Doppler complementary filter, Hz (module docstring)
-DEFAULT_CROSSOVER_HZ = 0.005
+DEFAULT_CROSSOVER_HZ = 0.01
 _NS = 1_000_000_000
 
 
@@ -441,7 +442,7 @@ def velocity(
     source : {"positions", "doppler", "fused"}, default "positions"
         Differenced positions (the paper), the receiver's Doppler velocity, or
         their complementary combination (module docstring).
-    crossover_hz : float, default 0.005
+    crossover_hz : float, default 0.01
         Crossover of the ``fused`` source (Hz).
     crossover_order : int, default 2
         Butterworth order of the crossover low-pass (one pass).
