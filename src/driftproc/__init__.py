@@ -24,6 +24,8 @@ _LAZY = {
     "reject_surfing": "driftproc.stages.surfing",
     "lowpass": "driftproc.stages.filter",
     "velocity": "driftproc.stages.velocity",
+    "waves_from_track": "driftproc.analysis.waves",
+    "analyse_stationary": "driftproc.analysis.noise",
     "process": "driftproc.stages.chain",
     "read_stage": "driftproc.io.stagefile",
     "write_stage": "driftproc.io.stagefile",

@@ -11,7 +11,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pytest
 
 from driftproc.analysis.waves import (
@@ -131,8 +130,9 @@ def test_quality_flags(sea):
     s = part.copy()
     s["surfing"] = False
     s.loc[600:620, "surfing"] = True
-    assert waves_from_track(gap, depth_m=cfg.depth_m, shore_normal_deg=70.0).bursts.quality.tolist()[0] == "gappy"
-    assert waves_from_track(s, depth_m=cfg.depth_m, shore_normal_deg=70.0).bursts.quality.tolist()[1] == "surfing"
+    kw = {"depth_m": cfg.depth_m, "shore_normal_deg": 70.0}
+    assert waves_from_track(gap, **kw).bursts.quality.tolist()[0] == "gappy"
+    assert waves_from_track(s, **kw).bursts.quality.tolist()[1] == "surfing"
     assert waves_from_track(part, depth_m=cfg.depth_m).bursts.quality.tolist()[0] == "dir_ambiguous"
 
 

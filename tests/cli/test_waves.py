@@ -45,7 +45,8 @@ def test_waves_writes_csv_json_and_figure(gaps_file, tmp_path):
         assert abs(r.hs_m / t["hs_m"] - 1) < 0.1  # 1024 s bursts: 13 windows
         assert abs((r.dir_deg - t["dir_from_deg"] + 180) % 360 - 180) < 10
     js = json.loads((out / "waves.json").read_text())
-    assert len(js["spectra"]) == 2 and len(js["spectra"][0]["energy_m2_hz"]) == len(js["spectra"][0]["frequency_hz"])
+    sp = js["spectra"]
+    assert len(sp) == 2 and len(sp[0]["energy_m2_hz"]) == len(sp[0]["frequency_hz"])
     assert js["parameters"]["depth_m"] == 6.0 and js["provenance"]["stage"] == "waves"
     assert (out / "wave_spectra.png").stat().st_size > 1000
     assert "Hs_m" in res.output
@@ -67,7 +68,8 @@ def test_waves_errors_are_one_line_and_write_nothing(gaps_file, tmp_path):
     write_stage(df.drop(columns=["sog", "cog"]), nov, meta=meta)
     res = r.invoke(cli, ["waves", str(nov), "-o", str(out), "--depth-m", "6"])
     assert res.exit_code == 1
-    assert res.output.strip().splitlines()[-1].startswith("Error: waves: drifter W01 has no receiver velocity")
+    last = res.output.strip().splitlines()[-1]
+    assert last.startswith("Error: waves: drifter W01 has no receiver velocity")
     slow = tmp_path / "slow.parquet"
     s = df[df.time.dt.second % 4 == 0].drop(columns=["segment", "interpolated"])
     from driftproc.stages.gaps import fill_gaps

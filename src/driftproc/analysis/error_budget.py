@@ -455,7 +455,10 @@ def centred_difference_power(f_hz, *, dt_s: float):
 
 
 def second_difference_power(f_hz, *, dt_s: float):
-    """``(4 sin^2(pi f dt) / dt^2)^2`` (s^-4): power transfer of ``(x[k+1] - 2x[k] + x[k-1]) / dt^2`` (eq. 42)."""
+    """``(4 sin^2(pi f dt) / dt^2)^2`` (s^-4): power transfer of the second difference (eq. 42).
+
+    The stencil is ``(x[k+1] - 2x[k] + x[k-1]) / dt^2``.
+    """
     _check_dt(dt_s)
     return (4.0 * np.sin(np.pi * np.asarray(f_hz, dtype=float) * dt_s) ** 2 / dt_s**2) ** 2
 
@@ -505,7 +508,8 @@ def acceleration_error_std(f_hz, error_psd, *, dt_s: float, cutoff_hz: float | N
     return float(np.sqrt(_integrate(f, p * g)))
 
 
-def filtered_position_error_std(f_hz, error_psd, *, dt_s: float, cutoff_hz: float | None, order: int = 5) -> float:
+def filtered_position_error_std(f_hz, error_psd, *, dt_s: float, cutoff_hz: float | None,
+                                order: int = 5) -> float:
     """Standard deviation (m) of the position error left after the zero-phase filter.
 
     ``int P_E(f) |H(f)|^4 df``, over the frequencies the spectrum resolves

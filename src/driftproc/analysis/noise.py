@@ -165,11 +165,13 @@ class NoiseParams:
             raise ValueError(
                 f"noise parameter static_hold_fraction must lie in (0, 1], got {self.static_hold_fraction!r}"
             )
-        if isinstance(self.filter_order, bool) or int(self.filter_order) != self.filter_order or self.filter_order < 1:
-            raise ValueError(f"noise parameter filter_order must be a positive integer, got {self.filter_order!r}")
+        fo = self.filter_order
+        if isinstance(fo, bool) or int(fo) != fo or fo < 1:
+            raise ValueError(f"noise parameter filter_order must be a positive integer, got {fo!r}")
         if self.cutoff_axis not in ("min", "easting", "northing"):
             raise ValueError(
-                f"noise parameter cutoff_axis must be 'min', 'easting' or 'northing', got {self.cutoff_axis!r}"
+                "noise parameter cutoff_axis must be 'min', 'easting' or 'northing', "
+                f"got {self.cutoff_axis!r}"
             )
         if self.acceleration_stencil not in ("paper", "three_point"):
             raise ValueError(
@@ -441,7 +443,8 @@ def fitness_warnings(checks: dict, params: NoiseParams) -> list[dict]:
     n2 = checks.get("n_fix_2d", 0)
     if n2:
         w.append({"code": "fix_2d", "message": (
-            f"{n2} of {checks.get('n_rows')} fixes ({100 * n2 / max(checks.get('n_rows', 1), 1):.0f} %) are 2-D "
+            f"{n2} of {checks.get('n_rows')} fixes "
+            f"({100 * n2 / max(checks.get('n_rows', 1), 1):.0f} %) are 2-D "
             "fixes (altitude held): their errors are not representative of 3-D fixes")})
     nd = checks.get("n_duplicate_epochs", 0)
     if nd:
@@ -520,7 +523,8 @@ def _receiver_checks(g: pd.DataFrame, params: NoiseParams):
     }
 
 
-def deployment_runs(deployment: pd.DataFrame, *, max_fill_s: float) -> tuple[list[list[np.ndarray]], float, str]:
+def deployment_runs(deployment: pd.DataFrame, *,
+                    max_fill_s: float) -> tuple[list[list[np.ndarray]], float, str]:
     """Detrended continuous runs of a deployment's displacement signal.
 
     Uses ``easting``/``northing`` (``x``/``y`` if those are absent) of the fixes
@@ -598,7 +602,8 @@ def _analyse_receiver(rid: str, g: pd.DataFrame, p: NoiseParams) -> dict:
     r = _receiver_checks(g, p)
     ck = r["checks"]
     if ck["n_used"] - ck["n_outliers"] < 2:
-        return {"checks": ck, "warnings": [_warn("no_fixes", f"{rid}: fewer than 2 usable fixes; receiver skipped")]}
+        return {"checks": ck,
+                "warnings": [_warn("no_fixes", f"{rid}: fewer than 2 usable fixes; receiver skipped")]}
     keep = ~r["out"]
     st = position_statistics(r["e"][keep], r["n"][keep])
     dt = sampling_interval_s(r["t"])
@@ -659,7 +664,8 @@ def _error_spectra(good: dict, p: NoiseParams):
     if reduced:
         nper = int(longest)
     if nper < 8:
-        raise AnalysisError(f"the longest continuous run has only {longest} samples; too short for a spectrum")
+        raise AnalysisError(
+            f"the longest continuous run has only {longest} samples; too short for a spectrum")
     spec = {ax: pooled_welch([x["values"][i] for x in runs], fs_hz=fs, nperseg=nper, confidence=p.confidence)
             for i, ax in enumerate(AXES)}
     return spec, runs, dt, reduced, warns
@@ -850,7 +856,8 @@ def doppler_error_analysis(track: pd.DataFrame, position_spectra: dict, *, dt_s:
     fs = 1.0 / dt_s
     long_runs = [r for r in runs if r["time_s"].size >= nper]
     if not long_runs:
-        raise AnalysisError(f"no continuous run of Doppler velocity is {nper * dt_s:g} s long (the Welch segment)")
+        raise AnalysisError(
+            f"no continuous run of Doppler velocity is {nper * dt_s:g} s long (the Welch segment)")
     f = position_spectra["easting"].frequency_hz
     keep = f <= 0.5 * fs + 1e-12
     f = f[keep]
@@ -1016,8 +1023,9 @@ def analyse_stationary(
         **{k: pooled[k] for k in ("std_easting_m", "std_northing_m", "r95_easting_m", "r95_northing_m",
                                   "r95_m", "cep50_m", "drms_m", "twodrms_m")},
         "quantisation_resolution_arcmin": p.resolution_arcmin,
-        **{k: rec0[k] for k in ("quantisation_easting_m", "quantisation_northing_m", "detected_resolution_arcmin",
-                                "detected_quantisation_easting_m", "detected_quantisation_northing_m")},
+        **{k: rec0[k] for k in ("quantisation_easting_m", "quantisation_northing_m",
+                                "detected_resolution_arcmin", "detected_quantisation_easting_m",
+                                "detected_quantisation_northing_m")},
         "cutoff_hz": cutoff if np.isfinite(cutoff) else None,
         "cutoff_source": source,
         "cutoff_rule": rule,
@@ -1037,23 +1045,27 @@ def analyse_stationary(
         "welch": {
             "window": "hann", "overlap": 0.5, "detrend": "linear per segment",
             "segment_s": nper * dt, "nperseg": nper, "n_segments": spec["easting"].n_segments,
-            "n_runs": spec["easting"].n_runs, "dof": float(spec["easting"].dof[0]), "confidence": p.confidence,
+            "n_runs": spec["easting"].n_runs, "dof": float(spec["easting"].dof[0]),
+            "confidence": p.confidence,
             "frequency_resolution_hz": 1.0 / (nper * dt),
         },
         "spectra": {"frequency_hz": spec["easting"].frequency_hz},
         "fde": {
             "frequency_hz": f_fde,
             "c_velocity": fde_coefficient_velocity(f_fde, dt_s=dt_proc),
-            "c_acceleration": fde_coefficient_acceleration(f_fde, dt_s=dt_proc, stencil=p.acceleration_stencil),
+            "c_acceleration": fde_coefficient_acceleration(f_fde, dt_s=dt_proc,
+                                                           stencil=p.acceleration_stencil),
             "acceleration_stencil": p.acceleration_stencil,
         },
         "snr": dep["snr"] if dep is not None else None,
         "allan": _allan_longest(runs, dt),
         "checks": {k: int(sum(r["checks"].get(k, 0) for r in receivers.values()))
-                   for k in ("n_rows", "n_rejected", "n_duplicate_epochs", "n_fix_2d", "n_outliers", "n_filled")},
+                   for k in ("n_rows", "n_rejected", "n_duplicate_epochs", "n_fix_2d", "n_outliers",
+                             "n_filled")},
         "warnings": warnings,
         "parameters": p.to_dict(),
-        "receivers": {k: {kk: vv for kk, vv in v.items() if not kk.startswith("_")} for k, v in receivers.items()},
+        "receivers": {k: {kk: vv for kk, vv in v.items() if not kk.startswith("_")}
+                      for k, v in receivers.items()},
     }
     for ax in AXES:
         report["spectra"][f"error_psd_{ax}_m2_hz"] = spec[ax].psd

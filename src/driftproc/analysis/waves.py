@@ -512,11 +512,13 @@ def waves_from_track(
     seg = df["segment"].to_numpy(dtype=np.int64)
     _, t_ns = validate_track(df, use=seg >= 0, what="waves input")
     fields = doppler_fields(df.loc[seg >= 0])
+    if not fields:
+        raise AnalysisError("waves: the input holds no fixes in any segment")
     if source == "doppler":
         none = [d for d, r in fields.items() if not r["fields"]]
-        if none or not fields:
+        if none:
             raise SchemaError(
-                f"waves: drifter {none[0] if none else '(none)'} has no receiver velocity (no finite sog/cog or "
+                f"waves: drifter {none[0]} has no receiver velocity (no finite sog/cog or "
                 "vel_e/vel_n); wave statistics need Doppler velocities (or --source positions)"
             )
     starts, stops = segment_bounds(df, what="waves input")
@@ -545,7 +547,9 @@ def waves_from_track(
         z = None
         if vertical == "alt":
             zz = g["alt"].to_numpy(dtype=float)
-            ok = np.isfinite(zz) & ~(g["interpolated"].to_numpy(bool) if "interpolated" in g.columns else False)
+            ok = np.isfinite(zz)
+            if "interpolated" in g.columns:
+                ok &= ~g["interpolated"].to_numpy(bool)
             if ok.sum() < 2:
                 unused += b - a
                 continue
@@ -587,7 +591,8 @@ def waves_from_track(
             spectra.append({
                 "drifter": drifter, "start": start.isoformat(), "end": end.isoformat(),
                 **{k: st[k] for k in ("frequency_hz", "bandwidth_hz", "energy_m2_hz", "velocity_psd_m2_s2_hz",
-                                      "a1_f", "b1_f", "a2_f", "b2_f", "dir_f_deg", "spread_f_deg", "in_band")},
+                                      "a1_f", "b1_f", "a2_f", "b2_f", "dir_f_deg", "spread_f_deg",
+                                      "in_band")},
             })
     if not rows:
         if rate_low:
@@ -596,14 +601,16 @@ def waves_from_track(
                 f"waves: drifter {d} is sampled at {fs:.3g} Hz; resolving waves up to {f_max_hz:g} Hz needs "
                 f"at least {2 * f_max_hz:g} Hz (lower --f-max-hz, or log faster)"
             )
-        raise AnalysisError(f"waves: no continuous stretch of at least one {window_s:g} s window in the input")
+        raise AnalysisError(
+            f"waves: no continuous stretch of at least one {window_s:g} s window in the input")
     for d, fs in rate_low.items():  # drifters that cannot resolve the band: one flagged row each
         rows.append({"drifter": d, "start": pd.NaT, "end": pd.NaT, "fs_hz": fs, "quality": "rate"})
     bursts = pd.DataFrame(rows).reindex(columns=list(CSV_COLUMNS))
     report = {
         "source": source, "vertical": vertical, "depth_m": depth, "deep_water": bool(deep_water),
-        "burst_s": float(burst_s), "window_s": float(window_s), "overlap": float(overlap), "merge": int(merge),
-        "f_min_hz": float(f_min_hz), "f_max_hz": float(f_max_hz), "max_filled_fraction": float(max_filled_fraction),
+        "burst_s": float(burst_s), "window_s": float(window_s), "overlap": float(overlap),
+        "merge": int(merge), "f_min_hz": float(f_min_hz), "f_max_hz": float(f_max_hz),
+        "max_filled_fraction": float(max_filled_fraction),
         "shore_normal_deg": shore_normal_deg, "n_bursts": len(spectra), "samples_unused": int(unused),
         "velocity_fields": fields, "rate_too_low": rate_low,
     }

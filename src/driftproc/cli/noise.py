@@ -79,7 +79,8 @@ def format_report(rep: dict) -> str:
     lines += [
         f"  cutoff             {_fmt(rep['cutoff_hz'], '.4g')} Hz ({rep['cutoff_source']})",
         f"  velocity error     E {ve['easting']:.4f} m/s, N {ve['northing']:.4f} m/s after a "
-        f"zero-phase order-{rep['filter']['order']} Butterworth at {_fmt(rep['filter']['cutoff_hz'], '.4g')} Hz "
+        f"zero-phase order-{rep['filter']['order']} Butterworth at "
+        f"{_fmt(rep['filter']['cutoff_hz'], '.4g')} Hz "
         f"(unfiltered E {vv['easting']:.4f}, N {vv['northing']:.4f} m/s)",
     ]
     al = rep["allan"]
@@ -92,18 +93,22 @@ def format_report(rep: dict) -> str:
                      f"E {al['adev_easting_m'][i]:.3f}, N {al['adev_northing_m'][i]:.3f} m")
     dp = rep.get("doppler")
     if dp:
-        du, pu = dp["velocity_error_std_unfiltered_m_s"]["doppler"], dp["velocity_error_std_unfiltered_m_s"]["positions"]
+        unf = dp["velocity_error_std_unfiltered_m_s"]
+        du, pu = unf["doppler"], unf["positions"]
         fx = dp.get("crossover_hz")
         lines += [
             f"  Doppler velocity   {dp['n_samples']} samples; bias E {dp['mean_east_m_s']:+.3f}, "
-            f"N {dp['mean_north_m_s']:+.3f} m/s; std E {dp['std_east_m_s']:.3f}, N {dp['std_north_m_s']:.3f} m/s; "
+            f"N {dp['mean_north_m_s']:+.3f} m/s; std E {dp['std_east_m_s']:.3f}, "
+            f"N {dp['std_north_m_s']:.3f} m/s; "
             f"rms speed {dp['rms_speed_m_s']:.3f} m/s",
-            f"  velocity error     unfiltered: Doppler E {du['east']:.3f}, N {du['north']:.3f} m/s (measured); "
+            f"  velocity error     unfiltered: Doppler E {du['east']:.3f}, N {du['north']:.3f} m/s "
+            "(measured); "
             f"positions E {pu['east']:.3f}, N {pu['north']:.3f} m/s (predicted from the position error)",
             "  crossover          " + (f"{fx:.3g} Hz (Doppler error below the positions' above it; "
                                       "`velocity --source fused --crossover-hz`)" if fx else
                                       f"below {dp['crossover_below_hz']:.3g} Hz (Doppler error the smaller "
-                                      "at every resolved frequency)" if dp.get("crossover_below_hz") else "n/a"),
+                                      "at every resolved frequency)"
+                                      if dp.get("crossover_below_hz") else "n/a"),
         ]
         if dp.get("cutoff_doppler_hz") is not None:
             lines.append(f"  Doppler cutoff     {dp['cutoff_doppler_hz']:.4g} Hz (deployment velocity SNR "
@@ -119,7 +124,8 @@ def format_report(rep: dict) -> str:
 @click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
               help="Output folder for noise.json, fig8_scatter.png and fig9_spectra.png.")
 @click.option("--deployment", type=click.Path(exists=True, dir_okay=False), default=None,
-              help="Ingest or gaps stage file of a deployment: its displacement spectrum gives the SNR and cutoff.")
+              help="Ingest or gaps stage file of a deployment: its displacement spectrum gives the SNR "
+                   "and cutoff.")
 @click.option("--threshold", type=float, default=1.0, show_default=True, callback=positive,
               help="Velocity SNR below which a frequency is not resolved.")
 @click.option("--segment-s", type=float, default=256.0, show_default=True, callback=positive,
@@ -143,7 +149,8 @@ def format_report(rep: dict) -> str:
 @click.option("--fallback-cutoff-hz", type=float, default=0.05, show_default=True, callback=positive,
               help="Cutoff reported without --deployment (Hz).")
 @click.option("--acceleration-stencil", type=click.Choice(["paper", "three_point"]), default="paper",
-              show_default=True, help="FDE coefficient for the acceleration SNR: eq. 44 or the eq. 42 stencil.")
+              show_default=True,
+              help="FDE coefficient for the acceleration SNR: eq. 44 or the eq. 42 stencil.")
 @click.option("--cutoff-axis", type=click.Choice(["min", "easting", "northing"]), default="min",
               show_default=True, help="Axis whose SNR cutoff is cutoff_hz (min: the lower of the two).")
 @click.option("--format", "fmt", type=click.Choice(["auto", "nmea", "csv", "gpx", "ubx"]), default="auto",

@@ -43,7 +43,8 @@ def format_table(bursts) -> str:
 @click.option("--depth-m", type=float, default=None, callback=positive,
               help="Water depth (m) for the finite-depth transfer from velocity to elevation (required).")
 @click.option("--deep-water", is_flag=True, default=False,
-              help="Use the deep-water transfer instead of --depth-m (GPSwaves' assumption; wrong in a surfzone).")
+              help="Use the deep-water transfer instead of --depth-m (GPSwaves' assumption; "
+                   "wrong in a surfzone).")
 @click.option("--source", type=click.Choice(["doppler", "positions"]), default="doppler", show_default=True,
               help="Receiver Doppler velocity, or differenced raw positions (for comparison).")
 @click.option("--vertical", type=click.Choice(["none", "alt"]), default="none", show_default=True,
@@ -76,7 +77,13 @@ def waves(input, output, depth_m, deep_water, source, vertical, burst_s, window_
     """
     from driftproc.analysis.waves import waves_from_track
     from driftproc.errors import OutputError
-    from driftproc.io.stagefile import atomic_write, check_output_path, jsonable, provenance_record, read_stage
+    from driftproc.io.stagefile import (
+        atomic_write,
+        check_output_path,
+        jsonable,
+        provenance_record,
+        read_stage,
+    )
     from driftproc.plots.waves import plot_wave_spectra
 
     if depth_m is None and not deep_water:
@@ -86,7 +93,7 @@ def waves(input, output, depth_m, deep_water, source, vertical, burst_s, window_
         raise click.UsageError("give --depth-m or --deep-water, not both")
     outdir = Path(output)
     targets = [outdir / name for name in OUTPUT_FILES]
-    if outdir.exists():  # (check_output_path would create a missing folder: nothing is made before the analysis)
+    if outdir.exists():  # check_output_path creates a missing folder; nothing is made before the analysis
         for t in targets:
             check_output_path(t, overwrite, [input])
     df, meta = read_stage(input, requires="gaps")

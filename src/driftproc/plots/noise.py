@@ -109,7 +109,8 @@ def plot_spectra(report: dict, path: str | os.PathLike, *, dpi: int = 100) -> Pa
     for ax_name, c in colors.items():
         a.loglog(f, _pos(sp[f"error_psd_{ax_name}_m2_hz"]), color=c, lw=1.1,
                  label=f"stationary error, {ax_name}")
-        a.fill_between(f, _pos(sp[f"error_ci_low_{ax_name}_m2_hz"]), _pos(sp[f"error_ci_high_{ax_name}_m2_hz"]),
+        a.fill_between(f, _pos(sp[f"error_ci_low_{ax_name}_m2_hz"]),
+                       _pos(sp[f"error_ci_high_{ax_name}_m2_hz"]),
                        color=c, alpha=0.15, lw=0)
     dep = report.get("deployment")
     if dep:
@@ -190,7 +191,8 @@ def plot_doppler(report: dict, path: str | os.PathLike, *, dpi: int = 100) -> Pa
     f = np.asarray(sp["frequency_hz"], dtype=float)
     fig, ax = plt.subplots(figsize=(6.4, 4.6))
     for axis, c in (("east", "C0"), ("north", "C3")):
-        ax.loglog(f, _pos(sp[f"doppler_psd_{axis}_m2_s2_hz"]), color=c, lw=1.3, label=f"Doppler, measured, {axis}")
+        ax.loglog(f, _pos(sp[f"doppler_psd_{axis}_m2_s2_hz"]), color=c, lw=1.3,
+                  label=f"Doppler, measured, {axis}")
         ax.loglog(f, _pos(sp[f"positions_psd_{axis}_m2_s2_hz"]), color=c, lw=1.0, ls="--",
                   label=f"differenced positions, predicted, {axis}")
     lo = np.nanmin([np.nanmin(_pos(sp[f"doppler_psd_{a}_m2_s2_hz"])) for a in ("east", "north")])

@@ -51,7 +51,8 @@ def plot_wave_spectra(spectra: list, path: str | os.PathLike, *, dpi: int = 100,
         if same:
             f = np.asarray(spectra[0]["frequency_hz"])
             med = np.median(np.array([s["energy_m2_hz"] for s in spectra], dtype=float), axis=0)
-            ax1.plot(f, np.where(med > 0, med, np.nan), color="k", lw=1.5, label=f"median of {len(spectra)} bursts")
+            ax1.plot(f, np.where(med > 0, med, np.nan), color="k", lw=1.5,
+                     label=f"median of {len(spectra)} bursts")
             band = np.asarray(spectra[0]["in_band"], bool)
             if band.any():
                 for a in (ax1, ax2):

@@ -69,7 +69,7 @@ wherever ``G`` is close to 1.  So the crossover is chosen at or above ``f_x``:
 (``doppler.crossover_hz``).  For stand-alone GPS with the paper's error model
 (1.24 m / 1.98 m, tau = 90 s) and white Doppler noise of 3 cm/s, ``f_x`` is about
 3e-4 Hz; on the three microSWIFT bench bursts (a receiver with 3-5 satellites,
-Doppler error 0.2-0.7 m/s and red) the measured crossings lie between 0.003 and
+Doppler error 0.2-0.7 m/s and red) the measured crossings are at or below
 0.008 Hz (docs/waves.md).  The default ``crossover_hz = 0.01`` lies above all of
 them: positions carry periods longer than 100 s, the Doppler everything above
 0.02 Hz (``1 - G > 0.94`` there).
@@ -390,7 +390,8 @@ def doppler_fields(df: pd.DataFrame) -> dict:
     out: dict = {}
     if len(df) == 0:
         return out
-    cols = {k: df[k].to_numpy(dtype=float) if k in df.columns else None for k in ("sog", "cog", "vel_e", "vel_n")}
+    cols = {k: df[k].to_numpy(dtype=float) if k in df.columns else None
+            for k in ("sog", "cog", "vel_e", "vel_n")}
     have_uv = np.zeros(len(df), bool)
     have_sc = np.zeros(len(df), bool)
     if cols["vel_e"] is not None and cols["vel_n"] is not None:
@@ -506,9 +507,9 @@ def velocity(
     fields = doppler_fields(df.loc[seg >= 0]) if source != "positions" else doppler_fields(df)
     if source != "positions":
         missing = [d for d, r in fields.items() if not r["fields"]]
-        if missing or not fields:
+        if missing:
             raise SchemaError(
-                f"velocity --source {source}: drifter {missing[0] if missing else '(none)'} has no receiver "
+                f"velocity --source {source}: drifter {missing[0]} has no receiver "
                 "velocity (no finite sog/cog or vel_e/vel_n); use --source positions"
             )
     p = df[["easting", "northing"]].to_numpy(dtype=float)
@@ -516,8 +517,9 @@ def velocity(
     acc = np.full(p.shape, np.nan)
     t0 = t_ns[0] if t_ns.size else 0
     if source != "positions":
-        ud = np.column_stack(doppler_east_north(
-            *(df[c].to_numpy(dtype=float) if c in df.columns else None for c in ("sog", "cog", "vel_e", "vel_n"))))
+        fields_in = [df[c].to_numpy(dtype=float) if c in df.columns else None
+                     for c in ("sog", "cog", "vel_e", "vel_n")]
+        ud = np.column_stack(doppler_east_north(*fields_in))
         if "interpolated" in df.columns:  # gap-filled rows carry no receiver velocity
             ud[df["interpolated"].to_numpy(dtype=bool)] = np.nan
         filled = np.zeros(len(df), bool)
@@ -556,8 +558,8 @@ def velocity(
         if filter_cutoff_hz is not None and b - a > 1:
             from driftproc.stages.filter import butter_lowpass
 
-            seg_ud = butter_lowpass(seg_ud, cutoff_hz=float(filter_cutoff_hz), fs_hz=fs, order=int(filter_order),
-                                    axis=0)
+            seg_ud = butter_lowpass(seg_ud, cutoff_hz=float(filter_cutoff_hz), fs_hz=fs,
+                                    order=int(filter_order), axis=0)
         if source == "fused":
             seg_ud = complementary_fusion(uv[a:b], seg_ud, fs_hz=fs, crossover_hz=crossover_hz,
                                           order=crossover_order)
@@ -572,7 +574,8 @@ def velocity(
     if source != "positions":
         out["doppler_filled"] = filled
     if shore_normal_deg is not None:
-        out["u_cross"], out["u_long"] = velocity_to_local(uv[:, 0], uv[:, 1], shore_normal_deg=shore_normal_deg)
+        out["u_cross"], out["u_long"] = velocity_to_local(uv[:, 0], uv[:, 1],
+                                                          shore_normal_deg=shore_normal_deg)
     if velocity_error_std_ms is not None:
         try:
             se = float(velocity_error_std_ms["easting"])
