@@ -8,10 +8,20 @@ CONFIG ?= configs/default.toml
 # Batch: every folder under DEPLOYMENTS is one deployment; outputs go to $(OUT)/batch/<name>/
 DEPLOYMENTS ?= sample_data/deployments
 
-.PHONY: demo test venv bench batch clean help
+EXTRAS ?= test,bench,lint
+# the versions the test suite last passed with (refresh: make lock)
+CONSTRAINTS ?= constraints.txt
+# make test: every test, the corruption matrix on every 8th real log (make test-full: all 128)
+TEST_ENV ?= DRIFTPROC_CORRUPTION_EVERY=8
+PYTEST_WORKERS ?= 2
+
+.PHONY: demo test test-full lint lock venv bench batch clean help
 help:
-	@echo "make demo   - install into $(VENV) and run every stage over sample_data/"
-	@echo "make test   - run the whole test suite"
+	@echo "make demo      - install into $(VENV) and run every stage over sample_data/"
+	@echo "make test      - the test suite (corruption matrix on every 8th real log), 2 processes"
+	@echo "make test-full - the whole test suite with the full corruption matrix"
+	@echo "make lint      - ruff (pyflakes, pycodestyle, bugbear, pyupgrade, isort, numpy docstrings) and mypy"
+	@echo "make lock      - refresh $(CONSTRAINTS) from the installed versions (after tests pass)"
 	@echo "make batch  - process every deployment folder under DEPLOYMENTS (make -j4 batch)"
 	@echo "make bench  - run the benchmarks in benchmarks/"
 
@@ -19,15 +29,27 @@ $(BIN)/python:
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found (set PYTHON=...)" >&2; exit 1; }
 	$(PYTHON) -m venv $(VENV)
 
-$(VENV)/.installed: pyproject.toml | $(BIN)/python
+$(VENV)/.installed: pyproject.toml $(CONSTRAINTS) | $(BIN)/python
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e ".[test,bench]"
+	$(BIN)/python -m pip install -q -c $(CONSTRAINTS) -e ".[$(EXTRAS)]"
 	@touch $@
 
 venv: $(VENV)/.installed
 
 test: $(VENV)/.installed
-	$(BIN)/python -m pytest -q
+	$(TEST_ENV) $(BIN)/python -m pytest -q -n $(PYTEST_WORKERS)
+
+test-full: $(VENV)/.installed
+	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS)
+
+lint: $(VENV)/.installed
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/mypy
+
+# the exact versions installed now, for reproducible installs (run after `make test` passed)
+lock: $(VENV)/.installed
+	$(BIN)/python -m pip freeze --exclude-editable | grep -v '^driftproc' > $(CONSTRAINTS).tmp
+	mv $(CONSTRAINTS).tmp $(CONSTRAINTS)
 
 demo: $(VENV)/.installed
 	@mkdir -p $(OUT)

@@ -39,9 +39,10 @@ import os
 import sys
 import time
 import traceback
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from driftproc import __version__
 from driftproc.errors import DriftprocError, InputError, OutputError
@@ -456,10 +457,9 @@ def _plan(root: Path, outroot: Path, config: dict, config_path, overwrite, figur
         raise OutputError(f"{outroot}: cannot create folder: {e.strerror or e}") from None
     specs, done = [], []
     for d in empty:
-        rel = d.relative_to(root).as_posix()
         log.warning("%s: no log files; not a deployment", d)
-        done.append(DeploymentResult(deployment=rel, status="empty", message="no log files in this folder",
-                                     input_dir=str(d)))
+        done.append(DeploymentResult(deployment=d.relative_to(root).as_posix(), status="empty",
+                                     message="no log files in this folder", input_dir=str(d)))
     in_dirs = {d.resolve() for d in deps}
     for d in deps:
         rel = d.relative_to(root)
@@ -561,7 +561,7 @@ def run_batch(
 
     t0 = time.perf_counter()
     root, outroot = Path(root), Path(outroot)
-    config = load_config(config_path) if config_path is not None else {}
+    config = load_config(Path(config_path)) if config_path is not None else {}
     specs, skipped = _plan(root, outroot, config, config_path, overwrite, figure, local_frame, keep_stages)
     results = {r.deployment: r for r in skipped}
     if progress is None:

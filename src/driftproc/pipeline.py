@@ -27,10 +27,11 @@ from __future__ import annotations
 import json
 import logging
 import os
+from collections.abc import Callable, Iterable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 from driftproc.errors import ConfigError, DriftprocError, RunFailed
 from driftproc.stages.registry import STAGES, processing_stages
@@ -129,7 +130,7 @@ def resolve_config(config: dict | str | os.PathLike | None, source: str | None =
     if config is None or isinstance(config, dict):
         cfg, src = dict(config or {}), source or "config"
     else:
-        cfg, src = load_config(config), source or str(config)
+        cfg, src = load_config(Path(config)), source or str(config)
     out: dict[str, Any] = {}
     for name in RUN_TABLES:
         t = cfg.get(name, {})
@@ -291,7 +292,7 @@ def run_deployment(
     from driftproc.io.stagefile import atomic_write, sha256_file, write_stage
     from driftproc.stages.chain import apply_stage
 
-    inputs = [str(i) for i in inputs]
+    paths = [str(i) for i in inputs]
     out = Path(outdir)
     step = on_step or (lambda name: None)
     try:
@@ -307,16 +308,16 @@ def run_deployment(
     # ingest first: nothing but the marker is written before the logs proved usable
     ingest = stage_spec("ingest")
     try:
-        res = ingest.load()(inputs, config=tables["ingest"])
+        res = ingest.load()(paths, config=tables["ingest"])
     except (DriftprocError, ValueError) as e:
         _abandon(marker)
-        raise RunFailed(str(e), "ingest", ", ".join(inputs)) from None
+        raise RunFailed(str(e), "ingest", ", ".join(paths)) from None
     for path, msg in res.errors:
         log.error("%s: %s", path, msg)
     if _usable(res.track) == 0:
         _abandon(marker)
-        raise RunFailed(f"no usable fix in {', '.join(inputs)} ({_rejection_reasons(res)}); nothing written",
-                        "ingest", ", ".join(inputs))
+        raise RunFailed(f"no usable fix in {', '.join(paths)} ({_rejection_reasons(res)}); nothing written",
+                        "ingest", ", ".join(paths))
     stage_text = {"ingest": ingest.format_report(res)}
     log.info("%s", stage_text["ingest"])
     step("ingest")
@@ -345,7 +346,7 @@ def run_deployment(
         df, meta = res.track, res.meta
         if keep_stages:
             p = out / ingest.file
-            pending.append(("ingest", p, pool.submit(_write, res.track, p, res.meta, inputs)))
+            pending.append(("ingest", p, pool.submit(_write, res.track, p, res.meta, paths)))
         for name in processing_stages():
             spec = stage_spec(name)
             try:
@@ -362,14 +363,14 @@ def run_deployment(
                 p = out / spec.file
                 pending.append((name, p, pool.submit(_write, df, p, meta, [])))
             step(name)
-        summary = _summary(inputs, out, res, reports, frames, meta, keep_stages)
+        summary = _summary(paths, out, res, reports, frames, meta, keep_stages)
         text = format_summary(summary)
         try:
             atomic_write(out / "summary.txt", lambda f: f.write((text + "\n").encode()))
         except DriftprocError as e:
             raise RunFailed(str(e), "summary", str(out / "summary.txt")) from None
         if figure:
-            _figures(out, frames, summary, inputs, local_frame)
+            _figures(out, frames, summary, paths, local_frame)
             written.extend(out / n for n in FIGURE_FILES)
             step("figure")
         while pending:  # the velocity file: raise its error here, if any

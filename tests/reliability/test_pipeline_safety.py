@@ -33,8 +33,8 @@ import pytest
 from click.testing import CliRunner
 
 from driftproc.cli.main import cli
-from driftproc.pipeline import INCOMPLETE_MARKER
 from driftproc.io.stagefile import METADATA_KEY, read_stage
+from driftproc.pipeline import INCOMPLETE_MARKER
 
 REPO = Path(__file__).resolve().parents[2]
 DRIFTPROC = Path(sys.executable).parent / "driftproc"

@@ -85,5 +85,5 @@ def batch(ctx, root, output, scheduler, workers, timeout_s, figure, keep_stages,
         ctx.exit(1)
 
 
-batch.config_tables = (*RUN_TABLES, "batch")
-batch.config_subtables = ()
+batch.config_tables = (*RUN_TABLES, "batch")  # type: ignore[attr-defined]
+batch.config_subtables = ()  # type: ignore[attr-defined]

@@ -108,5 +108,5 @@ def run(ctx, inputs, output, format, figure, local_frame, keep_stages, progress,
         ctx.exit(1)
 
 
-run.config_tables = RUN_TABLES
-run.config_subtables = ()
+run.config_tables = RUN_TABLES  # type: ignore[attr-defined]
+run.config_subtables = ()  # type: ignore[attr-defined]

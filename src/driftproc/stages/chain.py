@@ -101,7 +101,8 @@ def _resolve(stage: str, params: dict | None, meta: StageMeta | None, where: str
             if kw["cutoff_hz"].strip().lower() != "auto":
                 raise ValueError(f"cutoff_hz must be a frequency in Hz or 'auto', got {kw['cutoff_hz']!r}")
             if noise is None:
-                raise ValueError("cutoff_hz = 'auto' needs a noise report (--noise-report noise.json from `driftproc noise`)")
+                raise ValueError("cutoff_hz = 'auto' needs a noise report "
+                                 "(--noise-report noise.json from `driftproc noise`)")
             if noise.get("cutoff_hz") is None:
                 raise InputError(
                     f"{full['noise_report']}: noise report has no cutoff_hz"
@@ -283,7 +284,7 @@ def process(
     filter: dict | None = None,  # noqa: A002 - the stage's name
     velocity: dict | None = None,
     stages=STAGE_ORDER,
-) -> dict:
+) -> ChainResult:
     """Run the chain gaps -> surfing -> filter -> velocity on a track table.
 
     Parameters

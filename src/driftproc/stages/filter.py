@@ -464,7 +464,7 @@ def lowpass(
     _, t_ns = validate_track(df, use=seg >= 0, what="filter input")
     starts, stops = segment_bounds(df, what="filter input")
     pos_cols = position_columns(df, seg >= 0)
-    raw_cols = [c for c in ("easting", "northing", "x", "y") if c in pos_cols]
+    raw_cols: list[str] = [c for c in ("easting", "northing", "x", "y") if c in pos_cols]
     n = len(df)
     vals = df[pos_cols].to_numpy(dtype=float)
     out_vals = vals.copy()

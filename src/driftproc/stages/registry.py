@@ -16,8 +16,9 @@ that reading the table costs nothing (start-up time matters for small files).
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 __all__ = ["Stage", "STAGES", "stage", "stage_names", "processing_stages"]
 
