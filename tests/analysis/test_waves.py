@@ -22,8 +22,17 @@ from driftproc.analysis.waves import (
     waves_from_track,
 )
 from driftproc.errors import AnalysisError, SchemaError
-from driftproc.stages.gaps import fill_gaps
+from driftproc.stages.gaps import fill_gaps as _fill_gaps
 from driftproc.synth.random_waves import RandomWaveConfig, simulate_wave_drifters
+
+
+def _frame(result):
+    """The table of a stage result: stages return (frame, report); older ones returned the frame."""
+    return result[0] if isinstance(result, tuple) else result
+
+
+def fill_gaps(*args, **kwargs):
+    return _frame(_fill_gaps(*args, **kwargs))
 
 G = 9.81
 TRUTH_COLS = ["u_true", "v_true", "eta_true", "w_true"]

@@ -74,7 +74,8 @@ def test_waves_errors_are_one_line_and_write_nothing(gaps_file, tmp_path):
     s = df[df.time.dt.second % 4 == 0].drop(columns=["segment", "interpolated"])
     from driftproc.stages.gaps import fill_gaps
 
-    write_stage(fill_gaps(s), slow, meta=meta)
+    g = fill_gaps(s)
+    write_stage(g[0] if isinstance(g, tuple) else g, slow, meta=meta)
     res = r.invoke(cli, ["waves", str(slow), "-o", str(out), "--depth-m", "6"])
     assert res.exit_code == 1 and "sampled at 0.25 Hz" in res.output
     assert r.invoke(cli, ["filter", str(nov), "-o", str(tmp_path / "novf.parquet")]).exit_code == 0

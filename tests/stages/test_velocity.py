@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from driftproc.errors import SchemaError
-from driftproc.stages.gaps import fill_gaps
+from driftproc.stages.gaps import fill_gaps as _fill_gaps
 from driftproc.stages.velocity import (
     centred_difference,
     complementary_fusion,
@@ -16,6 +16,15 @@ from driftproc.stages.velocity import (
     five_point_difference,
     velocity,
 )
+
+
+def _frame(result):
+    """The table of a stage result: stages return (frame, report); older ones returned the frame."""
+    return result[0] if isinstance(result, tuple) else result
+
+
+def fill_gaps(*args, **kwargs):
+    return _frame(_fill_gaps(*args, **kwargs))
 
 
 @pytest.mark.parametrize("scheme", ["centred", "five_point"])

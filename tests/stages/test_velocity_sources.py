@@ -18,10 +18,23 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from driftproc.stages.filter import lowpass
-from driftproc.stages.gaps import fill_gaps
+from driftproc.stages.filter import lowpass as _lowpass
+from driftproc.stages.gaps import fill_gaps as _fill_gaps
 from driftproc.stages.velocity import velocity
 from driftproc.synth.random_waves import RandomWaveConfig, simulate_wave_drifters
+
+
+def _frame(result):
+    """The table of a stage result: stages return (frame, report); older ones returned the frame."""
+    return result[0] if isinstance(result, tuple) else result
+
+
+def fill_gaps(*args, **kwargs):
+    return _frame(_fill_gaps(*args, **kwargs))
+
+
+def lowpass(*args, **kwargs):
+    return _frame(_lowpass(*args, **kwargs))
 
 
 @pytest.fixture(scope="module")
