@@ -74,7 +74,7 @@ def test_finite_difference_gain_matches_eq_40(f_hz):
 def test_never_differences_across_a_gap(track):
     g = fill_gaps(track(200, u=0.3, drop=range(100, 130)), max_gap_s=10)
     out, _ = velocity(g)
-    for s, grp in out.groupby("segment"):
+    for _s, grp in out.groupby("segment"):
         assert np.isnan(grp["u"].iloc[0]) and np.isnan(grp["u"].iloc[-1])
         np.testing.assert_allclose(grp["u"].iloc[1:-1], 0.3, atol=1e-9)
     assert out["u"].isna().sum() == 4

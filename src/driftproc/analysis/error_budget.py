@@ -214,7 +214,7 @@ def pooled_welch(
         k_tot += k
         dof += welch_equivalent_dof(k, nperseg, step, window)
         n_runs += 1
-    if acc is None:
+    if acc is None or f is None:
         raise AnalysisError(
             f"no continuous run is as long as one Welch segment ({nperseg} samples, "
             f"{nperseg / fs_hz:g} s); lower segment_s or record longer"

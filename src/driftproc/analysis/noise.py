@@ -624,11 +624,13 @@ def _analyse_receiver(rid: str, g: pd.DataFrame, p: NoiseParams) -> dict:
     if r["lat"] is not None:
         lat_mean = float(np.nanmean(r["lat"]))
         lon_mean = float(np.nanmean(r["lon"]))
-        q = quantisation_m(lat_mean, resolution_arcmin=p.resolution_arcmin)
+        q: tuple[float | None, float | None] = quantisation_m(lat_mean, resolution_arcmin=p.resolution_arcmin)
         det = detect_resolution_arcmin(r["lat"], r["lon"])
-        qd = quantisation_m(lat_mean, resolution_arcmin=det) if det else (None, None)
+        qd: tuple[float | None, float | None] = (
+            quantisation_m(lat_mean, resolution_arcmin=det) if det else (None, None))
     else:
-        lat_mean, lon_mean, q, det, qd = None, None, (None, None), None, (None, None)
+        lat_mean, lon_mean, det = None, None, None
+        q, qd = (None, None), (None, None)
     return {
         "start_time": r["t0"].isoformat(),
         **st,
@@ -759,13 +761,12 @@ def _processing_errors(spec: dict, dt_s: float, cutoff_hz: float | None, order: 
     for ax in AXES:
         keep = spec[ax].frequency_hz <= nyq + 1e-12
         f, pe = spec[ax].frequency_hz[keep], spec[ax].psd[keep]
-        kw = {"dt_s": dt_s, "order": order}
-        out["vel"][ax] = velocity_error_std(f, pe, cutoff_hz=cutoff_hz, **kw)
-        out["vel_raw"][ax] = velocity_error_std(f, pe, cutoff_hz=None, **kw)
-        out["acc"][ax] = acceleration_error_std(f, pe, cutoff_hz=cutoff_hz, **kw)
-        out["acc_raw"][ax] = acceleration_error_std(f, pe, cutoff_hz=None, **kw)
-        out["pos"][ax] = filtered_position_error_std(f, pe, cutoff_hz=cutoff_hz, **kw)
-        out["table"][ax] = [velocity_error_std(f, pe, cutoff_hz=fc, **kw) for fc in table_fc]
+        out["vel"][ax] = velocity_error_std(f, pe, cutoff_hz=cutoff_hz, dt_s=dt_s, order=order)
+        out["vel_raw"][ax] = velocity_error_std(f, pe, cutoff_hz=None, dt_s=dt_s, order=order)
+        out["acc"][ax] = acceleration_error_std(f, pe, cutoff_hz=cutoff_hz, dt_s=dt_s, order=order)
+        out["acc_raw"][ax] = acceleration_error_std(f, pe, cutoff_hz=None, dt_s=dt_s, order=order)
+        out["pos"][ax] = filtered_position_error_std(f, pe, cutoff_hz=cutoff_hz, dt_s=dt_s, order=order)
+        out["table"][ax] = [velocity_error_std(f, pe, cutoff_hz=fc, dt_s=dt_s, order=order) for fc in table_fc]
     out["table"]["cutoff_hz"] = table_fc
     return out
 
@@ -1079,6 +1080,6 @@ def analyse_stationary(
         warnings.append(_warn("doppler_skipped", dop["skipped"]))
         dop = None
     report["doppler"] = dop
-    rid = np.concatenate([np.full(rec["_dev"][0].size, k, dtype=object) for k, rec in good.items()])
-    report["_scatter"] = {"easting_m": pe, "northing_m": pn, "receiver": rid}
+    rids = np.concatenate([np.full(rec["_dev"][0].size, k, dtype=object) for k, rec in good.items()])
+    report["_scatter"] = {"easting_m": pe, "northing_m": pn, "receiver": rids}
     return report

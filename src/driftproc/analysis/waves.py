@@ -396,7 +396,8 @@ def wave_statistics(spec: dict, *, depth_m: float | None, f_min_hz: float = 0.05
 @dataclass
 class WavesResult:
     """Per-burst wave statistics of a track: ``bursts`` (one row per burst, :data:`CSV_COLUMNS`),
-    ``spectra`` (one dict per analysed burst) and ``report`` (parameters, counts)."""
+    ``spectra`` (one dict per analysed burst) and ``report`` (parameters, counts).
+    """
 
     bursts: pd.DataFrame
     spectra: list = field(default_factory=list)

@@ -235,7 +235,7 @@ def noise(ctx, stationary_logs, output, deployment, threshold, segment_s, confid
     out = {k: v for k, v in rep.items() if not k.startswith("_")}
     out = {
         "report": "driftproc noise",
-        "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "created": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "stationary_logs": [str(p) for p in stationary_logs],
         "deployment_file": str(deployment) if deployment else None,
         "crs_epsg": sorted(e for e in epsgs if e is not None),

@@ -114,7 +114,7 @@ def waves(input, output, depth_m, deep_water, source, vertical, burst_s, window_
     text_csv = csv.to_csv(index=False, float_format="%.6g", na_rep="")
     out = {
         "report": "driftproc waves",
-        "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "created": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "input": str(input),
         "parameters": res.report,
         "bursts": csv.to_dict(orient="records"),
