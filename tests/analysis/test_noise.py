@@ -746,3 +746,25 @@ def test_doppler_error_of_the_microswift_bench_burst():
         assert unf["doppler"][ax] < 0.5 * unf["positions"][ax]
         assert 0.1 < dp[f"std_{ax}_m_s"] < 0.4
     assert 0.002 < dp["crossover_hz"] < 0.02
+
+
+def test_doppler_cutoff_with_a_wave_deployment():
+    """With a deployment in a random sea (driftproc.synth.random_waves, 1 Hz), a receiver with 1 m
+    position noise resolves only the lowest frequencies by differencing, while 3 cm/s Doppler noise
+    stays below the orbital-velocity signal over the whole band: its cutoff is the highest frequency.
+    """
+    from driftproc.stages.gaps import fill_gaps
+    from driftproc.synth.random_waves import RandomWaveConfig, simulate_wave_drifters
+
+    rng = np.random.default_rng(4)
+    n, sd = 4096, 0.03
+    df = track(380000.0 + rng.standard_normal(n), 6460000.0 + rng.standard_normal(n))
+    ue, vn = sd * rng.standard_normal(n), sd * rng.standard_normal(n)
+    df["sog"], df["cog"] = np.hypot(ue, vn), np.degrees(np.arctan2(ue, vn)) % 360
+    tab, _ = simulate_wave_drifters(RandomWaveConfig(duration_s=2048.0), n_drifters=1, seed=2)
+    dep = fill_gaps(tab)
+    dep = dep[0] if isinstance(dep, tuple) else dep
+    rep = nz.analyse_stationary(df, deployment=dep)
+    assert rep["cutoff_hz"] < 0.05
+    assert rep["doppler"]["cutoff_doppler_hz"] == pytest.approx(0.5)
+    assert rep["doppler"]["cutoff_doppler_rule"] == "never_below"
