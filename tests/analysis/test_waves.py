@@ -74,6 +74,11 @@ def test_monochromatic_wave_in_finite_depth_gives_its_height():
     np.testing.assert_allclose(s["tp_s"], 1 / f0, rtol=1e-9)
     np.testing.assert_allclose(s["dir_deg"], 240.0, atol=0.5)
     np.testing.assert_allclose([s["a2"], s["b2"]], [np.cos(2 * th), np.sin(2 * th)], atol=1e-3)
+    # the vertical velocity w = d eta / dt gives the same moments as the elevation
+    w = -a * 2 * np.pi * f0 * np.sin(2 * np.pi * f0 * t)
+    sw = wave_statistics(burst_spectra(u, v, w, fs_hz=fs, z_is_velocity=True), depth_m=h)
+    np.testing.assert_allclose([sw["a1"], sw["b1"]], [s["a1"], s["b1"]], atol=1e-3)
+    np.testing.assert_allclose([s["a1"], s["b1"]], [np.cos(th), np.sin(th)], atol=1e-3)
     # the deep-water transfer overestimates E by coth^2(kh) (here kh = 0.83: Hs x 1.46)
     deep = wave_statistics(burst_spectra(u, v, fs_hz=fs), depth_m=None)
     np.testing.assert_allclose(deep["hs_m"] / s["hs_m"], 1 / np.tanh(k * h), rtol=1e-3)
@@ -98,7 +103,7 @@ def test_spectra_keep_the_variance_and_the_cross_spectrum_sign():
 
 
 # ----------------------------------------------------------------------------- synthetic sea
-@pytest.mark.parametrize("vertical", ["none", "alt"])
+@pytest.mark.parametrize("vertical", ["none", "alt", "vel_d"])
 def test_synthetic_sea_height_period_direction(sea, vertical):
     cfg, g, truth = sea
     res = waves_from_track(g, depth_m=cfg.depth_m, vertical=vertical, burst_s=2048.0,
@@ -115,7 +120,7 @@ def test_synthetic_sea_height_period_direction(sea, vertical):
         assert r.quality == "ok"
         np.testing.assert_allclose([r.a2, r.b2], [t["a2"], t["b2"]], atol=0.1)
         assert 8.0 < r.te_s < 10.0  # energy period m_-1/m_0 of a JONSWAP at Tp = 10 s: ~0.9 Tp
-    if vertical == "alt":
+    if vertical != "none":
         assert (b.dir_method == "a1b1").all() and b.a1.notna().all()
 
 
@@ -158,6 +163,8 @@ def test_bad_input_one_clear_error(sea):
         waves_from_track(nov, depth_m=5.0)
     with pytest.raises(SchemaError, match="no altitude"):
         waves_from_track(g.drop(columns=["alt"]), depth_m=5.0, vertical="alt")
+    with pytest.raises(SchemaError, match="no vertical velocity"):
+        waves_from_track(g.drop(columns=["vel_d"]), depth_m=5.0, vertical="vel_d")
     slow = fill_gaps(g.iloc[::3].drop(columns=["segment", "interpolated"]))  # 1/3 Hz
     with pytest.raises(AnalysisError, match="sampled at 0.333 Hz; resolving waves up to 0.5 Hz needs"):
         waves_from_track(slow, depth_m=5.0)

@@ -37,7 +37,9 @@ SWIFT and microSWIFT buoys do with their GPS Doppler velocities (Herbers et al.
        a1 = C_uz / sqrt((S_uu + S_vv) S_zz),     b1 = C_vz / sqrt((S_uu + S_vv) S_zz)
 
    ``a1, b1`` need a vertical: the GPS altitude ``alt`` as elevation
-   (``vertical="alt"``, GPSwaves' ``z``).  Directions of travel
+   (``vertical="alt"``, GPSwaves' ``z``), or the receiver's vertical velocity
+   (``vertical="vel_d"``, UBX NAV-PVT velD, down), turned into elevation per
+   Fourier bin, ``Z = W / (i 2 pi f)`` with ``W = -velD``.  Directions of travel
    ``theta_1 = atan2(b1, a1)``, ``theta_2 = atan2(b2, a2) / 2`` (anticlockwise
    from east); spreads ``sigma_1 = sqrt(2 (1 - sqrt(a1^2 + b1^2)))``,
    ``sigma_2 = sqrt((1 - sqrt(a2^2 + b2^2)) / 2)`` (GPSwaves' spread formulas
@@ -178,7 +180,7 @@ def _detrend_rows(x):
 
 
 def burst_spectra(u, v, z=None, *, fs_hz: float, window_s: float = 256.0, overlap: float = 0.75,
-                  merge: int = 3) -> dict:
+                  merge: int = 3, z_is_velocity: bool = False) -> dict:
     """Auto- and cross-spectra of one burst of horizontal (and vertical) records.
 
     Parameters
@@ -186,7 +188,8 @@ def burst_spectra(u, v, z=None, *, fs_hz: float, window_s: float = 256.0, overla
     u, v : array_like, shape (n,)
         East and north velocity (m/s), regularly sampled, finite.
     z : array_like, shape (n,), optional
-        Elevation (m), e.g. GPS altitude.
+        Elevation (m), e.g. GPS altitude; or, with ``z_is_velocity``, the upward
+        velocity (m/s), turned into elevation per Fourier bin, ``Z = W / (i 2 pi f)``.
     fs_hz : float
         Sampling frequency (Hz).
     window_s : float
@@ -195,6 +198,8 @@ def burst_spectra(u, v, z=None, *, fs_hz: float, window_s: float = 256.0, overla
         Window overlap fraction, in [0, 1).
     merge : int
         Fourier bins averaged into one band (odd, as GPSwaves requires).
+    z_is_velocity : bool
+        ``z`` is the vertical velocity (up, m/s), not the elevation.
 
     Returns
     -------
@@ -248,6 +253,8 @@ def burst_spectra(u, v, z=None, *, fs_hz: float, window_s: float = 256.0, overla
         X.append(np.fft.rfft(_detrend_rows(w) * taper, axis=-1)[:, 1 : N // 2])  # no mean, no Nyquist
     nb = (N // 2 - 1) // merge
     fk = np.arange(1, N // 2) * fs_hz / N
+    if z is not None and z_is_velocity:  # numpy's FFT: d/dt <-> i 2 pi f, so Z = W / (i 2 pi f)
+        X[2] = X[2] / (2j * np.pi * fk)
 
     def band(a):
         m = a.mean(axis=0)[: nb * merge]
@@ -458,8 +465,9 @@ def waves_from_track(
         Use the deep-water transfer (``tanh(kh) = 1``), as GPSwaves does.
     source : {"doppler", "positions"}
         Velocity used.
-    vertical : {"none", "alt"}
-        Elevation for ``a1, b1`` (GPS altitude).
+    vertical : {"none", "alt", "vel_d"}
+        Vertical for ``a1, b1``: the GPS altitude (elevation), or the receiver's
+        down velocity ``vel_d`` (m/s, UBX NAV-PVT velD; upward velocity ``-vel_d``).
     burst_s, window_s, overlap, merge
         Burst length (s), spectral window (s), window overlap, bands merged.
     f_min_hz, f_max_hz : float
@@ -497,8 +505,8 @@ def waves_from_track(
         depth = float(depth_m)
     if source not in ("doppler", "positions"):
         raise ValueError(f"source must be 'doppler' or 'positions', got {source!r}")
-    if vertical not in ("none", "alt"):
-        raise ValueError(f"vertical must be 'none' or 'alt', got {vertical!r}")
+    if vertical not in ("none", "alt", "vel_d"):
+        raise ValueError(f"vertical must be 'none', 'alt' or 'vel_d', got {vertical!r}")
     for name, val in (("burst_s", burst_s), ("window_s", window_s), ("f_max_hz", f_max_hz)):
         if not (np.isfinite(val) and val > 0):
             raise ValueError(f"{name} must be positive, got {val!r}")
@@ -508,8 +516,9 @@ def waves_from_track(
         raise ValueError(f"burst_s ({burst_s:g} s) must be at least one window ({window_s:g} s)")
     if "segment" not in df.columns:
         raise SchemaError("waves input has no 'segment' column; run `driftproc gaps` first (a regular grid)")
-    if vertical == "alt" and ("alt" not in df.columns or not np.isfinite(df["alt"].to_numpy(float)).any()):
-        raise SchemaError("waves --vertical alt: the file has no altitude (alt); use --vertical none")
+    if vertical != "none" and (vertical not in df.columns or not np.isfinite(df[vertical].to_numpy(float)).any()):
+        what = "altitude (alt)" if vertical == "alt" else "vertical velocity (vel_d)"
+        raise SchemaError(f"waves --vertical {vertical}: the file has no {what}; use --vertical none")
     seg = df["segment"].to_numpy(dtype=np.int64)
     _, t_ns = validate_track(df, use=seg >= 0, what="waves input")
     fields = doppler_fields(df.loc[seg >= 0])
@@ -546,8 +555,8 @@ def waves_from_track(
             continue
         u, v, filled = vel
         z = None
-        if vertical == "alt":
-            zz = g["alt"].to_numpy(dtype=float)
+        if vertical != "none":
+            zz = g[vertical].to_numpy(dtype=float) * (-1.0 if vertical == "vel_d" else 1.0)
             ok = np.isfinite(zz)
             if "interpolated" in g.columns:
                 ok &= ~g["interpolated"].to_numpy(bool)
@@ -571,7 +580,8 @@ def waves_from_track(
             if surf[a + s0 : a + s1].any():
                 flags.append("surfing")
             sp = burst_spectra(u[s0:s1], v[s0:s1], None if z is None else z[s0:s1], fs_hz=fs,
-                               window_s=window_s, overlap=overlap, merge=merge)
+                               window_s=window_s, overlap=overlap, merge=merge,
+                               z_is_velocity=vertical == "vel_d")
             st = wave_statistics(sp, depth_m=depth, f_min_hz=f_min_hz, f_max_hz=min(f_max_hz, fs / 2),
                                  shore_normal_deg=shore_normal_deg)
             if st["dir_method"] == "a2b2_ambiguous":

@@ -47,8 +47,9 @@ def format_table(bursts) -> str:
                    "wrong in a surfzone).")
 @click.option("--source", type=click.Choice(["doppler", "positions"]), default="doppler", show_default=True,
               help="Receiver Doppler velocity, or differenced raw positions (for comparison).")
-@click.option("--vertical", type=click.Choice(["none", "alt"]), default="none", show_default=True,
-              help="Elevation for a1, b1 and an unambiguous direction: the GPS altitude.")
+@click.option("--vertical", type=click.Choice(["none", "alt", "vel_d"]), default="none", show_default=True,
+              help="Vertical for a1, b1 and an unambiguous direction: the GPS altitude, or the receiver's "
+                   "down velocity (vel_d).")
 @click.option("--burst-s", type=float, default=512.0, show_default=True, callback=positive,
               help="Burst length (s).")
 @click.option("--window-s", type=float, default=256.0, show_default=True, callback=positive,

@@ -145,7 +145,8 @@ def simulate_wave_drifters(config: RandomWaveConfig | None = None, *, n_drifters
         One row per drifter and epoch, schema columns: ``drifter``, ``time``,
         ``lat``, ``lon``, ``alt`` (m), ``easting``, ``northing`` (m, EPSG:32750
         for the default site), ``sog`` (m/s), ``cog`` (deg), ``vel_e``,
-        ``vel_n`` (m/s), ``fix_quality``, ``flag``, ``rejected``, ``source``,
+        ``vel_n``, ``vel_d`` (m/s, down, with the Doppler noise), ``fix_quality``, ``flag``,
+        ``rejected``, ``source``,
         plus the truth columns ``u_true``, ``v_true`` (m/s), ``eta_true`` (m).
     truth : dict
         ``config``, ``epsg``; per drifter the realised ``hs_m`` (in
@@ -204,7 +205,7 @@ def simulate_wave_drifters(config: RandomWaveConfig | None = None, *, n_drifters
             "fix_quality": np.ones(n, np.int8),
             "sog": np.hypot(ue, vn).astype(np.float32),
             "cog": (np.degrees(np.arctan2(ue, vn)) % 360.0).astype(np.float32),
-            "vel_e": ue, "vel_n": vn,
+            "vel_e": ue, "vel_n": vn, "vel_d": -(w + cfg.doppler_noise_m_s * rng.standard_normal(n)),
             "easting": easting, "northing": northing,
             "flag": np.zeros(n, np.uint32), "rejected": np.zeros(n, bool), "source": f"{did}.nmea",
             "u_true": u, "v_true": v, "eta_true": eta, "w_true": w,
