@@ -27,6 +27,7 @@ _LAZY = {
     "process": "driftproc.stages.chain",
     "read_stage": "driftproc.io.stagefile",
     "write_stage": "driftproc.io.stagefile",
+    "to_xarray": "driftproc.io.export",
 }
 
 __all__ = ["__version__", *_LAZY]

@@ -324,17 +324,21 @@ def write_geoparquet(df: pd.DataFrame, path, *, meta: StageMeta | None = None, g
                                geometry=shapely.points(lon[keep], lat[keep]), crs="EPSG:4326")
     else:
         segs = segment_summaries(df, meta)
-        rows = [dict(s["properties"], times=list(s["times"])) for s in segs]
+        rows = [dict(s["properties"], times=None) for s in segs]
         lines = [shapely.linestrings(np.column_stack([s["lon"], s["lat"]])) for s in segs]
         gdf = gpd.GeoDataFrame(pd.DataFrame(rows), geometry=lines, crs="EPSG:4326")
     import pyarrow.parquet as pq
 
-    table = gdf.to_arrow(index=False, geometry_encoding="WKB")
-    import pyarrow as pa
+    buf = io.BytesIO()
+    gdf.to_parquet(buf, index=False)  # geopandas writes the GeoParquet "geo" metadata
+    table = pq.read_table(io.BytesIO(buf.getvalue()))
+    if geometry == "lines":  # per-vertex times as list<timestamp[ns, UTC]> (pandas would drop the zone)
+        import pyarrow as pa
 
-    table = pa.table(table)
+        times = pa.array([s["times"].as_unit("ns").asi8.tolist() for s in segs], type=pa.list_(pa.timestamp("ns", tz="UTC")))
+        table = table.set_column(table.schema.get_field_index("times"), "times", times)
     md = dict(table.schema.metadata or {})
-    if meta is not None:
+    if meta is not None:  # provenance next to "geo", as in stage files
         md[b"driftproc"] = json.dumps(meta.to_json(), default=str).encode()
     table = table.replace_schema_metadata(md)
     return atomic_write(path, lambda f: pq.write_table(table, f))
@@ -564,7 +568,14 @@ def _dataset_spec(df: pd.DataFrame, meta: StageMeta | None, layout: str, attribu
             a["_FillValue"] = fill
         var.append((c, obs_dims, shape(arr, fill), a))
     if gm:
-        var.append(("crs", (), np.array(0, np.int32), _grid_mapping_attrs(meta.crs_epsg)))
+        # one (ignored) value per trajectory rather than a scalar: clouddrift's RaggedArray.from_xarray
+        # takes len() of every variable, which a scalar does not have (CF 5.6 ignores the values)
+        var.append(("crs", (tdim,), np.zeros(ntraj, np.int32),
+                    {"long_name": "coordinate reference system of easting, northing (UTM)",
+                     "coverage_content_type": "referenceInformation", "units": "1",
+                     "comment": "grid mapping (CF 5.6): its values are ignored; one per trajectory because "
+                                "clouddrift's RaggedArray.from_xarray takes len() of every variable",
+                     **_grid_mapping_attrs(meta.crs_epsg)}))
     g = _global_attrs(df, meta, names, lon, lat, t_s)
     for k, v in (attributes or {}).items():
         g[str(k)] = v
