@@ -32,7 +32,8 @@ def test_netcdf_is_a_cf_contiguous_ragged_array_that_xarray_opens(velocity_file,
         assert ds["id"].attrs["cf_role"] == "trajectory_id"
         assert ds["rowsize"].attrs["sample_dimension"] == "obs"
         assert ds.sizes["obs"] == len(df) == int(ds["rowsize"].sum())
-        ids = [x.decode() if isinstance(x, bytes) else str(x) for x in ds["id"].values]
+        assert ds["id"].values.tolist() == list(range(ds.sizes["traj"]))
+        ids = [x.decode() for x in ds["drifter"].values]  # fixed-length bytes: awkward/clouddrift load them
         assert ids == list(pd.unique(df["drifter"]))
         np.testing.assert_array_equal(ds["rowsize"].values, df.groupby("drifter", sort=False).size().to_numpy())
         np.testing.assert_array_equal(ds["u"].values, df["u"].to_numpy())
@@ -60,7 +61,24 @@ def test_geojson_one_linestring_per_segment(velocity_file, tmp_path):
     assert f0["geometry"]["type"] == "LineString"
     lon, lat = np.array(f0["geometry"]["coordinates"]).T
     assert np.all((115.7 < lon) & (lon < 115.8) & (-32.0 < lat) & (lat < -31.9))
-    assert {"drifter", "segment", "start", "end", "samples", "mean_speed_ms"} <= set(f0["properties"])
+    assert {"drifter", "segment", "start", "end", "samples", "mean_speed_ms", "times"} <= set(f0["properties"])
+    assert len(f0["properties"]["times"]) == len(f0["geometry"]["coordinates"])
+
+
+def test_netcdf_attributes_from_flags_and_config(velocity_file, tmp_path):
+    xr = pytest.importorskip("xarray")
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[export.attributes]\ncreator_name = "From Config"\nlicense = "CC0-1.0"\n')
+    nc = tmp_path / "a.nc"
+    r = CliRunner().invoke(cli, ["export", str(velocity_file), "-o", str(nc), "--config", str(cfg),
+                                 "--attr", "creator_name=From Flag", "--layout", "incomplete"])
+    assert r.exit_code == 0, r.output
+    assert "creator_email" in r.output  # the warning names what is still missing
+    with xr.open_dataset(nc) as ds:
+        assert ds.attrs["creator_name"] == "From Flag" and ds.attrs["license"] == "CC0-1.0"
+        assert ds["time"].dims == ("trajectory", "obs")
+    r = CliRunner().invoke(cli, ["export", str(velocity_file), "-o", str(tmp_path / "b.nc"), "--attr", "oops"])
+    assert r.exit_code == 2 and "KEY=VALUE" in r.output
 
 
 def test_csv_round_trip(velocity_file, tmp_path):
