@@ -64,7 +64,7 @@ class LazyGroup(click.Group):
             if e.name == modname:
                 return _unavailable(name)
             raise
-        return getattr(mod, attr)
+        return add_verbosity_options(getattr(mod, attr))
 
     def format_commands(self, ctx, formatter):
         rows = [(n, HELP.get(n, "")) for n in self.list_commands(ctx)]
@@ -77,6 +77,38 @@ def _unavailable(name):
     def cmd():
         raise click.ClickException(f"`driftproc {name}` is not available in this build")
 
+    return cmd
+
+
+def _verbosity_callback(ctx: click.Context, param: click.Parameter, value: int) -> None:
+    """-v/-q given after a subcommand: add to the count given before it and reconfigure logging."""
+    if not value:
+        return
+    root = ctx.find_root()
+    root.ensure_object(dict)
+    v = root.obj.get("verbosity", 0) + (value if param.name == "verbose" else -value)
+    root.obj["verbosity"] = v
+    configure_logging(v)
+
+
+def add_verbosity_options(cmd: click.Command) -> click.Command:
+    """Accept ``-v``/``-q`` after the subcommand too (``driftproc ingest X -v``), and in sub-groups.
+
+    The counts add to those given before the subcommand; nothing reaches the
+    command's function (``expose_value=False``).
+    """
+    if getattr(cmd, "_driftproc_verbosity", False):
+        return cmd
+    flags = {o for p in cmd.params for o in getattr(p, "opts", [])}
+    for name, opts, text in (("verbose", ["-v", "--verbose"], "More log output on stderr (repeatable)."),
+                             ("quiet", ["-q", "--quiet"], "Less log output on stderr (repeatable).")):
+        if not flags & set(opts):
+            cmd.params.append(click.Option(opts, name, count=True, expose_value=False,
+                                           callback=_verbosity_callback, help=text))
+    if isinstance(cmd, click.Group):
+        for sub in cmd.commands.values():
+            add_verbosity_options(sub)
+    cmd._driftproc_verbosity = True  # type: ignore[attr-defined]
     return cmd
 
 

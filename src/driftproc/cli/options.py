@@ -12,7 +12,10 @@ from driftproc.config import check_keys, config_table, load_config
 from driftproc.errors import DriftprocError
 
 __all__ = ["overwrite_opt", "config_opt", "output_opt", "handle_errors", "config_subtables",
-           "positive", "nonneg", "finite"]
+           "positive", "nonneg", "finite", "check_config_tables", "format_table", "INTERNAL_KEYS"]
+
+#: parameters that are not configuration: never accepted in, nor listed for, a config table
+INTERNAL_KEYS = frozenset({"config", "output", "overwrite", "as_json", "verbose", "quiet", "help"})
 
 log = logging.getLogger(__name__)
 
@@ -31,7 +34,7 @@ def _param_names(cmd: click.Command) -> set[str]:
     return {
         p.name
         for p in cmd.params
-        if isinstance(p, click.Option) and p.name not in ("config", "output", "overwrite")
+        if isinstance(p, click.Option) and p.expose_value and p.name not in INTERNAL_KEYS
     }
 
 
@@ -56,10 +59,15 @@ def _config_callback(ctx: click.Context, param, value):
     table_name = name
     if ctx.parent is not None and ctx.parent.info_name not in (None, "driftproc", "cli"):
         table_name = f"{ctx.parent.info_name}.{name}"
-    table = config_table(cfg, table_name) if cfg else {}
+    try:
+        table = config_table(cfg, table_name) if cfg else {}
+    except DriftprocError as e:
+        raise click.BadParameter(f"{value}: {e}".replace(f"{value}: config: ", f"{value}: "),
+                                 ctx=ctx, param=param) from None
     allowed = _param_names(ctx.command) | config_subtables(ctx.command)
     try:
         check_keys(table, allowed, table_name, source=str(value))
+        check_config_tables(cfg, str(value))
         extra_tables = getattr(ctx.command, "config_tables", None)
         if extra_tables is not None:
             # tables of the other driftproc commands may share the file (configs/default.toml
@@ -106,6 +114,149 @@ def handle_errors(f):
             raise click.ClickException(str(e)) from None
 
     return wrapper
+
+
+# ----------------------------------------------------------------------------- every table of a file
+def _located(e: Exception, source: str, where: str) -> DriftprocError:
+    """A config error whose message names the file and the table (library messages may lack them)."""
+    from driftproc.errors import ConfigError
+
+    msg = str(e)
+    if msg.startswith("config: "):
+        msg = msg[len("config: "):]
+    if f"[{where}" not in msg:
+        msg = f"[{where}] {msg}"
+    if not msg.startswith(source):
+        msg = f"{source}: {msg}"
+    return ConfigError(msg)
+
+
+def _check_ingest_table(table: dict, source: str) -> None:
+    """[ingest] and its sub-tables, as ingest will read them (IngestConfig and the CSV mapping)."""
+    from driftproc.stages.ingest import IngestConfig
+
+    fields = set(IngestConfig.__dataclass_fields__)
+    try:
+        IngestConfig.from_dict({k: v for k, v in table.items() if k in fields}, source=source)
+    except (DriftprocError, ValueError, TypeError) as e:
+        raise _located(e, source, "ingest") from None
+    if "csv" in table:
+        from driftproc.io import csvlog
+
+        try:
+            csvlog._validate_mapping(table["csv"])
+        except (DriftprocError, ValueError, TypeError) as e:
+            raise _located(e, source, "ingest.csv") from None
+    drifters = table.get("drifters", {})
+    if not isinstance(drifters, dict) or not all(isinstance(v, str) for v in drifters.values()):
+        raise _located(ValueError("must map file stems to drifter names (strings)"), source, "ingest.drifters")
+
+
+def _check_values(cmd: click.Command, table: dict, where: str, source: str) -> None:
+    """Each value of a command's table through the option's own type and shared range checks."""
+    params = {p.name: p for p in cmd.params if isinstance(p, click.Option)}
+    ctx = click.Context(cmd, info_name=cmd.name)
+    for k, v in table.items():
+        p = params.get(k)
+        if p is None or k in config_subtables(cmd):
+            continue
+        try:
+            val = p.type_cast_value(ctx, v)
+            if p.callback in (positive, nonneg, finite):
+                p.callback(ctx, p, val)
+        except click.BadParameter as e:
+            raise _located(ValueError(f"{k} = {v!r}: {e.message}"), source, where) from None
+
+
+def check_config_tables(cfg: dict, source: str) -> None:
+    """Check every driftproc table of a config file, used by the command or not.
+
+    Tables named after a driftproc command (``[ingest]``, ``[gaps]``,
+    ``[simulate.sweep]``, ...) must hold only that command's options and
+    documented sub-tables, with values its options accept; ``[ingest]``,
+    ``[ingest.csv]`` and ``[ingest.frame]`` are checked as ingest reads them.
+    Other top-level tables (a simulator input file's ``[sweep]``) are left to
+    the code that reads them.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the table and the key.
+    """
+    from driftproc.cli.main import COMMANDS, cli
+
+    from driftproc.errors import ConfigError
+
+    root = click.Context(cli, info_name="driftproc")
+    for name, table in cfg.items():
+        if name not in COMMANDS:
+            continue
+        if not isinstance(table, dict):
+            raise ConfigError(f"{source}: [{name}] must be a table, not a {type(table).__name__}")
+        _check_command_table(cli.get_command(root, name), table, name, source)
+        if name == "ingest":
+            _check_ingest_table(table, source)
+
+
+def _check_command_table(cmd, table: dict, where: str, source: str) -> None:
+    from driftproc.errors import ConfigError
+
+    if cmd is None:
+        return
+    if isinstance(cmd, click.Group):
+        for k, sub in table.items():
+            sc = cmd.commands.get(k)
+            if sc is None:
+                raise ConfigError(f"{source}: unknown key '{k}' in [{where}]; known tables: "
+                                  + ", ".join(f"[{where}.{c}]" for c in sorted(cmd.commands)))
+            if not isinstance(sub, dict):
+                raise ConfigError(f"{source}: [{where}.{k}] must be a table")
+            _check_command_table(sc, sub, f"{where}.{k}", source)
+        return
+    check_keys(table, _param_names(cmd) | config_subtables(cmd), where, source=source)
+    _check_values(cmd, table, where, source)
+
+
+# ----------------------------------------------------------------------------- tables
+def format_table(header, rows, *, align=None, min_width: int = 0, gap: int = 2) -> str:
+    """A text table whose columns widen to their longest cell (long drifter names stay aligned).
+
+    Parameters
+    ----------
+    header : sequence of str
+        Column titles.
+    rows : iterable of sequences
+        Cells, already formatted as strings (``None`` is shown as ``-``).
+    align : str, optional
+        One character per column, ``"<"`` (left) or ``">"`` (right); default:
+        the first column left, the others right.
+    min_width : int
+        Smallest column width.
+    gap : int
+        Spaces between columns.
+
+    Returns
+    -------
+    str
+        Lines joined by newlines, no trailing spaces.
+
+    Examples
+    --------
+    >>> print(format_table(["drifter", "fixes"], [["D01", "3476"], ["a-very-long-name", "12"]]))
+    drifter           fixes
+    D01                3476
+    a-very-long-name     12
+    """
+    rows = [["-" if c is None else str(c) for c in r] for r in rows]
+    header = [str(h) for h in header]
+    n = len(header)
+    if any(len(r) != n for r in rows):
+        raise ValueError(f"every row needs {n} cells")
+    align = align or "<" + ">" * (n - 1)
+    widths = [max([min_width, len(header[i])] + [len(r[i]) for r in rows]) for i in range(n)]
+    sep = " " * gap
+    out = [sep.join(f"{c:{a}{w}}" for c, a, w in zip(line, align, widths)).rstrip() for line in [header, *rows]]
+    return "\n".join(out)
 
 
 # ----------------------------------------------------------------------------- value checks
