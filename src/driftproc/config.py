@@ -17,12 +17,13 @@ that names it and lists the known ones.
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from driftproc.errors import ConfigError
 
-__all__ = ["load_config", "config_table", "check_keys"]
+__all__ = ["check_keys", "config_table", "load_config"]
 
 
 def load_config(path: str | Path | None, what: str = "config") -> dict[str, Any]:

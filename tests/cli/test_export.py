@@ -16,7 +16,9 @@ from driftproc.io.stagefile import read_stage
 @pytest.fixture(scope="module")
 def velocity_file(sample_data, tmp_path_factory):
     out = tmp_path_factory.mktemp("export") / "run"
-    r = CliRunner().invoke(cli, ["run", str(sample_data / "deployments" / "citybeach_b"), "-o", str(out), "--no-figure"])
+    r = CliRunner().invoke(
+        cli, ["run", str(sample_data / "deployments" / "citybeach_b"), "-o", str(out), "--no-figure"]
+    )
     assert r.exit_code == 0, r.output
     return out / "velocity.parquet"
 
@@ -35,7 +37,9 @@ def test_netcdf_is_a_cf_contiguous_ragged_array_that_xarray_opens(velocity_file,
         assert ds["id"].values.tolist() == list(range(ds.sizes["traj"]))
         ids = [x.decode() for x in ds["drifter"].values]  # fixed-length bytes: awkward/clouddrift load them
         assert ids == list(pd.unique(df["drifter"]))
-        np.testing.assert_array_equal(ds["rowsize"].values, df.groupby("drifter", sort=False).size().to_numpy())
+        np.testing.assert_array_equal(
+            ds["rowsize"].values, df.groupby("drifter", sort=False).size().to_numpy()
+        )
         np.testing.assert_array_equal(ds["u"].values, df["u"].to_numpy())
         assert ds["u"].attrs["units"] == "m s-1" and ds["lat"].attrs["units"] == "degrees_north"
         t = pd.to_datetime(ds["time"].values, utc=True)
@@ -46,7 +50,9 @@ def test_netcdf_is_a_cf_contiguous_ragged_array_that_xarray_opens(velocity_file,
         # the ragged layout: trajectory i is obs[start_i : start_i + rowsize_i]
         start = np.r_[0, np.cumsum(ds["rowsize"].values)[:-1]]
         second = slice(int(start[1]), int(start[1] + ds["rowsize"].values[1]))
-        np.testing.assert_array_equal(ds["easting"].values[second], df[df["drifter"] == ids[1]]["easting"].to_numpy())
+        np.testing.assert_array_equal(
+            ds["easting"].values[second], df[df["drifter"] == ids[1]]["easting"].to_numpy()
+        )
 
 
 def test_geojson_one_linestring_per_segment(velocity_file, tmp_path):
@@ -61,7 +67,9 @@ def test_geojson_one_linestring_per_segment(velocity_file, tmp_path):
     assert f0["geometry"]["type"] == "LineString"
     lon, lat = np.array(f0["geometry"]["coordinates"]).T
     assert np.all((115.7 < lon) & (lon < 115.8) & (-32.0 < lat) & (lat < -31.9))
-    assert {"drifter", "segment", "start", "end", "samples", "mean_speed_ms", "times"} <= set(f0["properties"])
+    assert {"drifter", "segment", "start", "end", "samples", "mean_speed_ms", "times"} <= set(
+        f0["properties"]
+    )
     assert len(f0["properties"]["times"]) == len(f0["geometry"]["coordinates"])
 
 
@@ -70,14 +78,29 @@ def test_netcdf_attributes_from_flags_and_config(velocity_file, tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[export.attributes]\ncreator_name = "From Config"\nlicense = "CC0-1.0"\n')
     nc = tmp_path / "a.nc"
-    r = CliRunner().invoke(cli, ["export", str(velocity_file), "-o", str(nc), "--config", str(cfg),
-                                 "--attr", "creator_name=From Flag", "--layout", "incomplete"])
+    r = CliRunner().invoke(
+        cli,
+        [
+            "export",
+            str(velocity_file),
+            "-o",
+            str(nc),
+            "--config",
+            str(cfg),
+            "--attr",
+            "creator_name=From Flag",
+            "--layout",
+            "incomplete",
+        ],
+    )
     assert r.exit_code == 0, r.output
     assert "creator_email" in r.output  # the warning names what is still missing
     with xr.open_dataset(nc) as ds:
         assert ds.attrs["creator_name"] == "From Flag" and ds.attrs["license"] == "CC0-1.0"
         assert ds["time"].dims == ("trajectory", "obs")
-    r = CliRunner().invoke(cli, ["export", str(velocity_file), "-o", str(tmp_path / "b.nc"), "--attr", "oops"])
+    r = CliRunner().invoke(
+        cli, ["export", str(velocity_file), "-o", str(tmp_path / "b.nc"), "--attr", "oops"]
+    )
     assert r.exit_code == 2 and "KEY=VALUE" in r.output
 
 

@@ -1,5 +1,6 @@
 """CLI polish: -v/-q after the subcommand, config errors (exit 2, file + table + key) in every
-table whether used or not, no internal keys listed, tables that stay aligned."""
+table whether used or not, no internal keys listed, tables that stay aligned.
+"""
 
 from __future__ import annotations
 
@@ -35,12 +36,21 @@ def _cfg(tmp_path, text, name="c.toml"):
     return p
 
 
-@pytest.mark.parametrize("args, level", [(["-v"], logging.INFO), (["-vv"], logging.DEBUG), (["-q"], logging.ERROR),
-                                         (["-v", "-q"], logging.WARNING)])
+@pytest.mark.parametrize(
+    "args, level",
+    [
+        (["-v"], logging.INFO),
+        (["-vv"], logging.DEBUG),
+        (["-q"], logging.ERROR),
+        (["-v", "-q"], logging.WARNING),
+    ],
+)
 def test_verbosity_after_the_subcommand(tmp_path, args, level):
     r = CliRunner().invoke(cli, ["gaps", "--help", *args])
     assert r.exit_code == 0 and "--verbose" in r.output and "--quiet" in r.output
-    r = CliRunner().invoke(cli, ["gaps", str(tmp_path / "missing.parquet"), "-o", str(tmp_path / "g.parquet"), *args])
+    r = CliRunner().invoke(
+        cli, ["gaps", str(tmp_path / "missing.parquet"), "-o", str(tmp_path / "g.parquet"), *args]
+    )
     assert "No such option" not in r.output
     assert logging.getLogger("driftproc").level == level
 
@@ -54,22 +64,27 @@ def test_verbosity_before_and_after_add_up_and_reach_subgroups(tmp_path):
 
 def test_typo_in_ingest_csv_with_nmea_inputs_is_a_usage_error(tmp_path, log_file):
     cfg = _cfg(tmp_path, '[ingest.csv]\nlatt = "Lat"\n')
-    r = CliRunner().invoke(cli, ["ingest", str(log_file), "-o", str(tmp_path / "i.parquet"), "--config", str(cfg)])
+    r = CliRunner().invoke(
+        cli, ["ingest", str(log_file), "-o", str(tmp_path / "i.parquet"), "--config", str(cfg)]
+    )
     assert r.exit_code == 2, r.output
     assert str(cfg) in r.output and "[ingest.csv]" in r.output and "'latt'" in r.output
     assert "no readable input" not in r.output and not (tmp_path / "i.parquet").exists()
 
 
-@pytest.mark.parametrize("text, table, key", [
-    ("[gaps]\nmax_gap_s = -3\n", "[gaps]", "max_gap_s"),
-    ("[ingest]\nmax_hdop = -1\n", "[ingest]", "max_hdop"),
-    ('[ingest]\nreject = ["NOFIX"]\n', "[ingest]", "NOFIX"),
-    ('[ingest.frame]\norigin_lat = 1.0\n', "[ingest.frame]", "origin_lon"),
-    ("[validate]\nbootstrapp = 10\n", "[validate]", "bootstrapp"),  # a table export never reads
-    ('[surfing]\nspeed_threshold_ms = "fast"\n', "[surfing]", "speed_threshold_ms"),
-    ("[simulate.swep]\nx = 1\n", "[simulate]", "swep"),
-    ("gaps = 3\n", "[gaps]", "must be a table"),
-])
+@pytest.mark.parametrize(
+    "text, table, key",
+    [
+        ("[gaps]\nmax_gap_s = -3\n", "[gaps]", "max_gap_s"),
+        ("[ingest]\nmax_hdop = -1\n", "[ingest]", "max_hdop"),
+        ('[ingest]\nreject = ["NOFIX"]\n', "[ingest]", "NOFIX"),
+        ("[ingest.frame]\norigin_lat = 1.0\n", "[ingest.frame]", "origin_lon"),
+        ("[validate]\nbootstrapp = 10\n", "[validate]", "bootstrapp"),  # a table export never reads
+        ('[surfing]\nspeed_threshold_ms = "fast"\n', "[surfing]", "speed_threshold_ms"),
+        ("[simulate.swep]\nx = 1\n", "[simulate]", "swep"),
+        ("gaps = 3\n", "[gaps]", "must be a table"),
+    ],
+)
 def test_every_config_error_exits_2_naming_file_table_and_key(tmp_path, text, table, key):
     cfg = _cfg(tmp_path, text)
     src = tmp_path / "v.csv"
@@ -97,7 +112,11 @@ def test_shipped_configs_pass_every_check(tmp_path, name):
 
 
 def test_format_table_stays_aligned_with_long_names():
-    rows = [["D01", "3476", "0.327"], ["a-drifter-with-a-very-long-name", "12", None], ["D3", "100000", "1.000"]]
+    rows = [
+        ["D01", "3476", "0.327"],
+        ["a-drifter-with-a-very-long-name", "12", None],
+        ["D3", "100000", "1.000"],
+    ]
     text = format_table(["drifter", "fixes", "mean_speed_ms"], rows)
     lines = text.splitlines()
     assert len({len(x) for x in lines}) == 1  # right-aligned last column: equal line lengths

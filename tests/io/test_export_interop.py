@@ -15,8 +15,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from driftproc.io.export import STANDARD_NAMES, USER_ATTRIBUTES, to_xarray, write_geojson, write_geoparquet, \
-    write_netcdf
+from driftproc.io.export import (
+    STANDARD_NAMES,
+    USER_ATTRIBUTES,
+    to_xarray,
+    write_geojson,
+    write_geoparquet,
+    write_netcdf,
+)
 from driftproc.io.stagefile import StageMeta
 from driftproc.schema import Flag, flag_names, units_for
 
@@ -24,10 +30,20 @@ EPSG = 32750
 E0, N0 = 381971.44, 6465645.20  # City Beach, Perth
 R, P = 40.0, 240.0
 W = 2 * np.pi / P
-USER = {"creator_name": "A. Person", "creator_email": "a.person@example.org", "creator_url": "https://example.org",
-        "institution": "Example University", "project": "surf zone drifters", "license": "CC-BY-4.0",
-        "acknowledgment": "test data", "publisher_name": "A. Person", "publisher_email": "a.person@example.org",
-        "publisher_url": "https://example.org", "id": "driftproc-test-0001", "naming_authority": "org.example"}
+USER = {
+    "creator_name": "A. Person",
+    "creator_email": "a.person@example.org",
+    "creator_url": "https://example.org",
+    "institution": "Example University",
+    "project": "surf zone drifters",
+    "license": "CC-BY-4.0",
+    "acknowledgment": "test data",
+    "publisher_name": "A. Person",
+    "publisher_email": "a.person@example.org",
+    "publisher_url": "https://example.org",
+    "id": "driftproc-test-0001",
+    "naming_authority": "org.example",
+}
 
 
 def _velocity(df):
@@ -52,22 +68,41 @@ def table():
     lon, lat = pyproj.Transformer.from_crs(EPSG, 4326, always_xy=True).transform(e, n)
     flag = np.zeros(m, np.uint32)
     flag[5] = Flag.HIGH_HDOP | Flag.FEW_SATS
-    df = pd.DataFrame({
-        "drifter": np.r_[np.full(t1.size, "D01"), np.full(t2.size, "drifter-with-a-long-name")],
-        "time": pd.Timestamp("2024-03-01T00:00:00Z") + pd.to_timedelta(t, unit="s"),
-        "lat": lat, "lon": lon, "alt": np.full(m, 0.5), "fix_quality": np.ones(m, np.int8),
-        "hdop": np.full(m, 1.2, np.float32), "n_sats": np.full(m, 8, np.int16),
-        "easting": e, "northing": n, "x": e - E0, "y": n - N0, "flag": flag, "rejected": np.zeros(m, bool),
-        "source": "synthetic", "segment": np.r_[(t1 >= 330).astype(np.int32), np.zeros(t2.size, np.int32)],
-        "interpolated": np.zeros(m, bool), "surfing": np.zeros(m, bool),
-    })
+    df = pd.DataFrame(
+        {
+            "drifter": np.r_[np.full(t1.size, "D01"), np.full(t2.size, "drifter-with-a-long-name")],
+            "time": pd.Timestamp("2024-03-01T00:00:00Z") + pd.to_timedelta(t, unit="s"),
+            "lat": lat,
+            "lon": lon,
+            "alt": np.full(m, 0.5),
+            "fix_quality": np.ones(m, np.int8),
+            "hdop": np.full(m, 1.2, np.float32),
+            "n_sats": np.full(m, 8, np.int16),
+            "easting": e,
+            "northing": n,
+            "x": e - E0,
+            "y": n - N0,
+            "flag": flag,
+            "rejected": np.zeros(m, bool),
+            "source": "synthetic",
+            "segment": np.r_[(t1 >= 330).astype(np.int32), np.zeros(t2.size, np.int32)],
+            "interpolated": np.zeros(m, bool),
+            "surfing": np.zeros(m, bool),
+        }
+    )
     df["edge"] = False
     df.loc[:9, "edge"] = True
     df = _velocity(df)
-    meta = StageMeta(stage="velocity", crs_epsg=EPSG, columns=units_for(df.columns),
-                     frame={"origin_lat": float(lat[0]), "origin_lon": float(lon[0]), "shore_normal_deg": 90.0},
-                     history=[{"stage": s, "parameters": {}, "time": "2026-12-17T00:00:00Z"}
-                              for s in ("ingest", "gaps", "surfing", "filter", "velocity")])
+    meta = StageMeta(
+        stage="velocity",
+        crs_epsg=EPSG,
+        columns=units_for(df.columns),
+        frame={"origin_lat": float(lat[0]), "origin_lon": float(lon[0]), "shore_normal_deg": 90.0},
+        history=[
+            {"stage": s, "parameters": {}, "time": "2026-12-17T00:00:00Z"}
+            for s in ("ingest", "gaps", "surfing", "filter", "velocity")
+        ],
+    )
     return df, meta
 
 
@@ -95,7 +130,9 @@ def _failures(path, tests):
     with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         report = f"{tmp}/cc.json"
-        ComplianceChecker.run_checker(str(path), tests, 0, "normal", output_filename=report, output_format="json")
+        ComplianceChecker.run_checker(
+            str(path), tests, 0, "normal", output_filename=report, output_format="json"
+        )
         with open(report) as f:
             res = json.load(f)
     out = []
@@ -126,8 +163,11 @@ def test_compliance_checker_finds_no_high_or_medium_failures(files, table, which
     fails = _failures(files[which], [cf, "acdd:1.3"])
     df = table[0]
     # ACDD asks every variable for a standard_name; CF has none for u, v, hdop, the local frame ...
-    no_cf_name = {f'variable "{c}" missing the following attributes:'
-                  for c in [*df.columns, "crs"] if c not in STANDARD_NAMES}
+    no_cf_name = {
+        f'variable "{c}" missing the following attributes:'
+        for c in [*df.columns, "crs"]
+        if c not in STANDARD_NAMES
+    }
     left = [f for f in fails if not (f[0] == "acdd:1.3" and f[1] in no_cf_name and f[2] == "standard_name")]
     assert left == []
     # ... and every variable CF does have a name for carries it
@@ -156,7 +196,10 @@ def test_flags_decode_with_flag_masks_and_grid_mapping_is_the_utm_zone(files, ta
         assert [m for k, m in zip(masks, meanings) if value & k] == flag_names(int(df["flag"].iloc[5]))
         assert ds["surfing"].attrs["flag_meanings"].split() == ["not_surfing", "surfing"]
         crs = pyproj.CRS.from_cf(ds["crs"].attrs)
-        assert crs == pyproj.CRS.from_epsg(EPSG) and ds["crs"].attrs["grid_mapping_name"] == "transverse_mercator"
+        assert (
+            crs == pyproj.CRS.from_epsg(EPSG)
+            and ds["crs"].attrs["grid_mapping_name"] == "transverse_mercator"
+        )
         assert pyproj.CRS.from_wkt(ds["crs"].attrs["crs_wkt"]).to_epsg() == EPSG
         assert ds["easting"].attrs["grid_mapping"] == "crs" and ds["u"].attrs["grid_mapping"] == "crs"
         assert "standard_name" not in ds["u"].attrs  # along the grid, not true east: CF has no name
@@ -204,17 +247,24 @@ def test_clouddrift_ragged_array_awkward_and_velocity(files, table):
         t_s = (ds["time"].values - ds["time"].values[0]) / np.timedelta64(1, "s")
         seg_size = ragged.segment(t_s, 1.5, rowsize=rowsize)
         assert seg_size.tolist() == [300, 270, 400]
-        u_cd = np.concatenate([np.asarray(velocity_from_position(x, y, t, coord_system="cartesian",
-                                                                 difference_scheme="centered")[0])
-                               for x, y, t in zip(*(ragged.unpack(ds[v].values, seg_size)
-                                                    for v in ("easting", "northing")), ragged.unpack(t_s, seg_size))])
+        u_cd = np.concatenate(
+            [
+                np.asarray(
+                    velocity_from_position(x, y, t, coord_system="cartesian", difference_scheme="centered")[0]
+                )
+                for x, y, t in zip(
+                    *(ragged.unpack(ds[v].values, seg_size) for v in ("easting", "northing")),
+                    ragged.unpack(t_s, seg_size),
+                )
+            ]
+        )
     u = df["u"].to_numpy()
     inner = np.isfinite(u)  # driftproc leaves segment ends NaN where clouddrift takes one-sided differences
     assert inner.sum() == len(df) - 2 * 3
     np.testing.assert_allclose(u_cd[inner], u[inner], rtol=0, atol=1e-9)
     # and both are the centred-difference value of the analytic circle: R w sinc-damped
     d1 = (df["drifter"] == "D01").to_numpy() & inner
-    np.testing.assert_allclose(df["speed"].to_numpy()[d1], R * np.sin(W) , rtol=1e-9)
+    np.testing.assert_allclose(df["speed"].to_numpy()[d1], R * np.sin(W), rtol=1e-9)
 
 
 # ----------------------------------------------------------------------------- TrajAn
@@ -234,8 +284,9 @@ def test_trajan_reads_the_incomplete_layout(files, table):
         tt = pd.DatetimeIndex(g["time"].values)
         assert (np.diff(tt.asi8) == 10 * 10**9).all() and tt[0] == pd.Timestamp("2024-03-01T00:00:00")
         # the straight-line drifter on the 10 s grid: (3, -2) m per 10 s in grid metres
-        e = pyproj.Transformer.from_crs(4326, EPSG, always_xy=True).transform(g["lon"].values[1],
-                                                                           g["lat"].values[1])
+        e = pyproj.Transformer.from_crs(4326, EPSG, always_xy=True).transform(
+            g["lon"].values[1], g["lat"].values[1]
+        )
         step = np.diff(np.column_stack(e), axis=0)
         step = step[np.isfinite(step).all(axis=1)]
         np.testing.assert_allclose(step, np.tile([3.0, -2.0], (len(step), 1)), atol=1e-6)
@@ -257,15 +308,19 @@ def test_movingpandas_from_geoparquet_points_and_geojson_lines(files, table, tmp
     tc = mpd.TrajectoryCollection(pts, traj_id_col="track", t="time")
     assert len(tc) == 3
     tr = tc.get_trajectory("D01/1")
-    assert tr.get_start_time() == pd.Timestamp("2024-03-01T00:05:30") and tr.get_duration() == pd.Timedelta("269s")
+    assert tr.get_start_time() == pd.Timestamp("2024-03-01T00:05:30") and tr.get_duration() == pd.Timedelta(
+        "269s"
+    )
     # GeoJSON: one LineString per segment with a time per vertex
     fc = json.loads(files["gj"].read_text())
     rows = []
     for f in fc["features"]:
         p = f["properties"]
         assert len(p["times"]) == len(f["geometry"]["coordinates"]) == p["samples"]
-        rows += [{"track": f"{p['drifter']}/{p['segment']}", "time": t, "lon": c[0], "lat": c[1]}
-                 for t, c in zip(p["times"], f["geometry"]["coordinates"])]
+        rows += [
+            {"track": f"{p['drifter']}/{p['segment']}", "time": t, "lon": c[0], "lat": c[1]}
+            for t, c in zip(p["times"], f["geometry"]["coordinates"])
+        ]
     back = pd.DataFrame(rows)
     back["time"] = pd.to_datetime(back["time"]).dt.tz_convert("UTC").dt.tz_localize(None)
     tc2 = mpd.TrajectoryCollection(back, traj_id_col="track", t="time", x="lon", y="lat")
@@ -292,5 +347,7 @@ def test_geoparquet_lines_carry_vertex_times(table, tmp_path):
     path = tmp_path / "l.geoparquet"
     assert pq.read_schema(path).field("times").type == pa.list_(pa.timestamp("ns", tz="UTC"))
     first = pd.DatetimeIndex(pq.read_table(path).column("times")[1].as_py())
-    np.testing.assert_array_equal(first, pd.DatetimeIndex(df["time"][(df["drifter"] == "D01") & (df["segment"] == 1)]))
+    np.testing.assert_array_equal(
+        first, pd.DatetimeIndex(df["time"][(df["drifter"] == "D01") & (df["segment"] == 1)])
+    )
     assert json.loads(pq.read_schema(path).metadata[b"driftproc"])["stage"] == "velocity"

@@ -12,13 +12,13 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-import pytest  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import pytest
 
-from driftproc.plots.timeseries import plot_timeseries, runs, save_timeseries_figure  # noqa: E402
-from driftproc.plots.trajectory import plot_trajectories, save_trajectory_figure  # noqa: E402
+from driftproc.plots.timeseries import plot_timeseries, runs, save_timeseries_figure
+from driftproc.plots.trajectory import plot_trajectories, save_trajectory_figure
 
 E0, N0 = 381971.44, 6465645.20
 FRAME = {"origin_lat": -31.939, "origin_lon": 115.7513, "shore_normal_deg": 90.0}
@@ -30,9 +30,18 @@ def _table(names=("D01", "D02", "drifter-with-a-long-name")):
         t = np.arange(0.0, 600.0)
         x = -80 + 15 * k + 20 * np.sin(2 * np.pi * t / 300)  # cross-shore (east)
         y = 0.8 * t + 5 * k  # longshore (north)
-        d = pd.DataFrame({"drifter": name, "time": pd.Timestamp("2024-03-01T00:00Z") + pd.to_timedelta(t, "s"),
-                          "easting": E0 + x, "northing": N0 + y, "x": x, "y": y,
-                          "segment": (t >= 400).astype(np.int32), "rejected": False})
+        d = pd.DataFrame(
+            {
+                "drifter": name,
+                "time": pd.Timestamp("2024-03-01T00:00Z") + pd.to_timedelta(t, "s"),
+                "easting": E0 + x,
+                "northing": N0 + y,
+                "x": x,
+                "y": y,
+                "segment": (t >= 400).astype(np.int32),
+                "rejected": False,
+            }
+        )
         d["u"] = d["u_cross"] = 20 * 2 * np.pi / 300 * np.cos(2 * np.pi * t / 300)
         d["v"] = d["u_long"] = 0.8
         d["speed"] = np.hypot(d["u"], d["v"])
@@ -75,7 +84,9 @@ def test_trajectory_legend_and_labels_cover_nothing():
     r = fig.canvas.get_renderer()
     leg = fig.legends[0]
     labels = [t.get_text() for t in leg.get_texts()]
-    assert labels[:2] == ["start", "end"] and "surfing (rejected)" in labels and "rejected spike (2)" in labels
+    assert (
+        labels[:2] == ["start", "end"] and "surfing (rejected)" in labels and "rejected spike (2)" in labels
+    )
     ax_box = ax.get_window_extent(r)
     assert not _boxes_overlap(leg.get_window_extent(r), ax_box)  # the legend is outside the data
     names = [a for a in ax.texts if a.get_text() in set(df["drifter"])]
@@ -84,7 +95,7 @@ def test_trajectory_legend_and_labels_cover_nothing():
     for i, b in enumerate(boxes):
         assert ax_box.x0 <= b.x0 and b.x1 <= ax_box.x1 and ax_box.y0 <= b.y0 and b.y1 <= ax_box.y1
         assert not _boxes_overlap(b, cbar.get_window_extent(r))
-        assert not any(_boxes_overlap(b, o) for o in boxes[i + 1:])
+        assert not any(_boxes_overlap(b, o) for o in boxes[i + 1 :])
     plt.close(fig)
 
 
@@ -117,8 +128,10 @@ def test_timeseries_shades_surfing_and_edges_and_marks_windows(tmp_path):
     assert len(red) == 1  # one surfing event on D01, t = 100 .. 119 s
     x0, x1 = red[0].get_x(), red[0].get_x() + red[0].get_width()
     t = matplotlib.dates.num2date
-    assert (t(x0).replace(tzinfo=None), t(x1).replace(tzinfo=None)) == (pd.Timestamp("2024-03-01T00:01:40"),
-                                                                         pd.Timestamp("2024-03-01T00:01:59"))
+    assert (t(x0).replace(tzinfo=None), t(x1).replace(tzinfo=None)) == (
+        pd.Timestamp("2024-03-01T00:01:40"),
+        pd.Timestamp("2024-03-01T00:01:59"),
+    )
     grey = [p for p in axes[0].patches if p.get_facecolor()[:3] == matplotlib.colors.to_rgb("0.5")]
     assert len(grey) == 3  # the edge zones: start, around the gap, end
     green = [ln for ln in axes[1].lines if ln.get_color() == "tab:green"]
@@ -127,8 +140,14 @@ def test_timeseries_shades_surfing_and_edges_and_marks_windows(tmp_path):
     speed = next(ln for ln in axes[0].lines if ln.get_label() == "speed")
     assert np.isnan(np.asarray(speed.get_ydata(), float)[400])
     labels = [x.get_text() for x in fig.legends[0].get_texts()]
-    assert {"speed", "cross-shore (onshore +)", "longshore", "surfing event", "filter edge zone",
-            "deployment window"} <= set(labels)
+    assert {
+        "speed",
+        "cross-shore (onshore +)",
+        "longshore",
+        "surfing event",
+        "filter edge zone",
+        "deployment window",
+    } <= set(labels)
     plt.close(fig)
     out = save_timeseries_figure(df, tmp_path / "timeseries.png", windows=win, title="t")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -31,7 +31,8 @@ def _attr_pairs(ctx, param, value):
               help="Output file: .csv, .nc (CF-1.11/ACDD-1.3 trajectories), .geojson or .geoparquet.")
 @click.option("--format", "fmt", type=click.Choice(["csv", "netcdf", "geojson", "geoparquet"]), default=None,
               help="Output format (default: from the output's suffix).")
-@click.option("--layout", type=click.Choice(["contiguous", "incomplete"]), default="contiguous", show_default=True,
+@click.option("--layout", type=click.Choice(["contiguous", "incomplete"]), default="contiguous",
+              show_default=True,
               help="NetCDF layout: contiguous ragged array (clouddrift, GDP) or incomplete "
                    "multidimensional array (TrajAn, OpenDrift).")
 @click.option("--geometry", type=click.Choice(["points", "lines"]), default="points", show_default=True,
@@ -83,4 +84,4 @@ def export(ctx, input, output, fmt, layout, geometry, attributes, config, overwr
     click.echo(f"wrote {output} ({len(df)} rows, {df['drifter'].nunique()} drifter(s))")
 
 
-export.config_subtables = ("attributes",)
+export.config_subtables = ("attributes",)  # type: ignore[attr-defined]

@@ -11,8 +11,19 @@ import click
 from driftproc.config import check_keys, config_table, load_config
 from driftproc.errors import DriftprocError
 
-__all__ = ["overwrite_opt", "config_opt", "output_opt", "handle_errors", "config_subtables",
-           "positive", "nonneg", "finite", "check_config_tables", "format_table", "INTERNAL_KEYS"]
+__all__ = [
+    "INTERNAL_KEYS",
+    "check_config_tables",
+    "config_opt",
+    "config_subtables",
+    "finite",
+    "format_table",
+    "handle_errors",
+    "nonneg",
+    "output_opt",
+    "overwrite_opt",
+    "positive",
+]
 
 #: parameters that are not configuration: never accepted in, nor listed for, a config table
 INTERNAL_KEYS = frozenset({"config", "output", "overwrite", "as_json", "verbose", "quiet", "help"})
@@ -55,7 +66,7 @@ def _config_callback(ctx: click.Context, param, value):
         cfg = load_config(value)
     except DriftprocError as e:
         raise click.BadParameter(str(e), ctx=ctx, param=param) from None
-    name = ctx.info_name or ctx.command.name
+    name = str(ctx.info_name or ctx.command.name)
     table_name = name
     if ctx.parent is not None and ctx.parent.info_name not in (None, "driftproc", "cli"):
         table_name = f"{ctx.parent.info_name}.{name}"
@@ -122,8 +133,7 @@ def _located(e: Exception, source: str, where: str) -> DriftprocError:
     from driftproc.errors import ConfigError
 
     msg = str(e)
-    if msg.startswith("config: "):
-        msg = msg[len("config: "):]
+    msg = msg.removeprefix("config: ")
     if f"[{where}" not in msg:
         msg = f"[{where}] {msg}"
     if not msg.startswith(source):
@@ -149,7 +159,8 @@ def _check_ingest_table(table: dict, source: str) -> None:
             raise _located(e, source, "ingest.csv") from None
     drifters = table.get("drifters", {})
     if not isinstance(drifters, dict) or not all(isinstance(v, str) for v in drifters.values()):
-        raise _located(ValueError("must map file stems to drifter names (strings)"), source, "ingest.drifters")
+        raise _located(ValueError("must map file stems to drifter names (strings)"), source,
+                       "ingest.drifters")
 
 
 def _check_values(cmd: click.Command, table: dict, where: str, source: str) -> None:
@@ -182,9 +193,9 @@ def check_config_tables(cfg: dict, source: str) -> None:
     ------
     ConfigError
         Naming the file, the table and the key.
+
     """
     from driftproc.cli.main import COMMANDS, cli
-
     from driftproc.errors import ConfigError
 
     root = click.Context(cli, info_name="driftproc")
@@ -246,6 +257,7 @@ def format_table(header, rows, *, align=None, min_width: int = 0, gap: int = 2) 
     drifter           fixes
     D01                3476
     a-very-long-name     12
+
     """
     rows = [["-" if c is None else str(c) for c in r] for r in rows]
     header = [str(h) for h in header]
@@ -255,7 +267,8 @@ def format_table(header, rows, *, align=None, min_width: int = 0, gap: int = 2) 
     align = align or "<" + ">" * (n - 1)
     widths = [max([min_width, len(header[i])] + [len(r[i]) for r in rows]) for i in range(n)]
     sep = " " * gap
-    out = [sep.join(f"{c:{a}{w}}" for c, a, w in zip(line, align, widths)).rstrip() for line in [header, *rows]]
+    out = [sep.join(f"{c:{a}{w}}" for c, a, w in zip(line, align, widths)).rstrip()
+           for line in [header, *rows]]
     return "\n".join(out)
 
 

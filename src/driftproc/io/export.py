@@ -82,8 +82,19 @@ from driftproc.errors import OutputError
 from driftproc.io.stagefile import StageMeta, atomic_write, check_output_path
 from driftproc.schema import COLUMNS, FixQuality, Flag
 
-__all__ = ["export", "write_csv", "write_netcdf", "write_geojson", "write_geoparquet", "to_xarray",
-           "segment_summaries", "FORMATS", "LAYOUTS", "STANDARD_NAMES", "USER_ATTRIBUTES"]
+__all__ = [
+    "FORMATS",
+    "LAYOUTS",
+    "STANDARD_NAMES",
+    "USER_ATTRIBUTES",
+    "export",
+    "segment_summaries",
+    "to_xarray",
+    "write_csv",
+    "write_geojson",
+    "write_geoparquet",
+    "write_netcdf",
+]
 
 #: file suffix -> format
 FORMATS = {".csv": "csv", ".nc": "netcdf", ".geojson": "geojson", ".json": "geojson",
@@ -91,7 +102,8 @@ FORMATS = {".csv": "csv", ".nc": "netcdf", ".geojson": "geojson", ".json": "geoj
 #: NetCDF layouts: name -> (trajectory dimension, observation dimension)
 LAYOUTS = {"contiguous": ("traj", "obs"), "incomplete": ("trajectory", "obs")}
 
-_CF_UNITS = {"m s-1": "m s-1", "m s-2": "m s-2", "degree_north": "degrees_north", "degree_east": "degrees_east",
+_CF_UNITS = {"m s-1": "m s-1", "m s-2": "m s-2", "degree_north": "degrees_north",
+             "degree_east": "degrees_east",
              "degree": "degree", "m": "m", "1": "1"}
 
 #: CF standard names (CF Standard Name Table v93) of the columns that have one.  easting_raw and
@@ -152,6 +164,7 @@ def write_csv(df: pd.DataFrame, path, *, overwrite: bool = False) -> Path:
         Output ``.csv``.
     overwrite : bool
         Replace an existing file.
+
     """
     path = check_output_path(path, overwrite)
     out = df.copy()
@@ -172,7 +185,8 @@ def _lonlat(df: pd.DataFrame, meta: StageMeta | None):
         if np.isfinite(lat).any():
             return lon, lat
     if meta is None or meta.crs_epsg is None or not {"easting", "northing"} <= set(df.columns):
-        raise OutputError("cannot export positions: no lat/lon columns and no CRS to convert easting/northing")
+        raise OutputError("cannot export positions: no lat/lon columns and no CRS to convert "
+                          "easting/northing")
     import pyproj
 
     tr = pyproj.Transformer.from_crs(int(meta.crs_epsg), 4326, always_xy=True)
@@ -223,6 +237,7 @@ def segment_summaries(df: pd.DataFrame, meta: StageMeta | None = None) -> list[d
         and the properties ``drifter``, ``segment``, ``start``, ``end``,
         ``samples``, the speeds and ``<flag>_samples`` counts.  Segments with
         fewer than two usable vertices are left out.
+
     """
     lon, lat = _lonlat(df, meta)
     ok = _usable(df, lon, lat)
@@ -277,6 +292,7 @@ def write_geojson(df: pd.DataFrame, path, *, meta: StageMeta | None = None, over
         Its payload (CRS, for tables without lat/lon; stage name).
     overwrite : bool
         Replace an existing file.
+
     """
     path = check_output_path(path, overwrite)
     feats = []
@@ -308,6 +324,7 @@ def write_geoparquet(df: pd.DataFrame, path, *, meta: StageMeta | None = None, g
         :func:`write_geojson`, ``times`` a list of UTC timestamps per vertex.
     overwrite : bool
         Replace an existing file.
+
     """
     try:
         import geopandas as gpd
@@ -335,7 +352,8 @@ def write_geoparquet(df: pd.DataFrame, path, *, meta: StageMeta | None = None, g
     if geometry == "lines":  # per-vertex times as list<timestamp[ns, UTC]> (pandas would drop the zone)
         import pyarrow as pa
 
-        times = pa.array([s["times"].as_unit("ns").asi8.tolist() for s in segs], type=pa.list_(pa.timestamp("ns", tz="UTC")))
+        times = pa.array([s["times"].as_unit("ns").asi8.tolist() for s in segs],
+                         type=pa.list_(pa.timestamp("ns", tz="UTC")))
         table = table.set_column(table.schema.get_field_index("times"), "times", times)
     md = dict(table.schema.metadata or {})
     if meta is not None:  # provenance next to "geo", as in stage files
@@ -370,7 +388,9 @@ def _nc_data(arr: np.ndarray):
     if k == "f":
         return arr.astype(np.float64 if arr.dtype.itemsize > 4 else np.float32), "f"
     if k == "u":
-        return (arr.astype(np.uint32).view(np.int32) if arr.dtype.itemsize == 4 else arr.astype(np.int32)), "u"
+        if arr.dtype.itemsize == 4:
+            return arr.astype(np.uint32).view(np.int32), "u"
+        return arr.astype(np.int32), "u"
     if k == "i":
         size = arr.dtype.itemsize
         return arr.astype(np.int32 if size > 2 else (np.int16 if size == 2 else np.int8)), "i"
@@ -389,7 +409,7 @@ def _grid_mapping_attrs(epsg: int) -> dict:
 
 
 def _iso_duration(seconds: float) -> str:
-    s = int(round(seconds))
+    s = round(seconds)
     d, s = divmod(s, 86400)
     h, s = divmod(s, 3600)
     m, s = divmod(s, 60)
@@ -408,7 +428,8 @@ def _global_attrs(df: pd.DataFrame, meta: StageMeta | None, names: list[str], lo
                f"zone, processed by driftproc ({' -> '.join(stages) or 'unknown stages'}) after Johnson & "
                "Pattiaratchi (2004): QC of the raw fixes, short gaps filled, surfing events rejected")
     if filt:
-        summary += f", positions low-pass filtered (Butterworth, cutoff {filt.get('cutoff_hz', '?')} Hz, zero phase)"
+        summary += (f", positions low-pass filtered (Butterworth, cutoff {filt.get('cutoff_hz', '?')} Hz, "
+                    "zero phase)")
     if "u" in df.columns:
         summary += ", velocities by differences of the filtered positions"
     summary += ". u and v are components along the UTM grid axes."
@@ -427,7 +448,7 @@ def _global_attrs(df: pd.DataFrame, meta: StageMeta | None, names: list[str], lo
         "processing_level": f"driftproc stage '{meta.stage if meta is not None else 'unknown'}': "
                             + ", ".join(stages),
         "product_version": __version__,
-        "date_created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "date_created": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "comment": "QC reasons are the bits of `flag` (flag_masks/flag_meanings); rows with rejected = 1 "
                    "are not used downstream; velocities within the filter's settling time of a segment end "
                    "have edge = 1.",
@@ -447,11 +468,14 @@ def _global_attrs(df: pd.DataFrame, meta: StageMeta | None, names: list[str], lo
         g.update(geospatial_lat_min=la0, geospatial_lat_max=la1, geospatial_lon_min=lo0,
                  geospatial_lon_max=lo1, geospatial_lat_units="degrees_north",
                  geospatial_lon_units="degrees_east", geospatial_bounds_crs="EPSG:4326",
-                 geospatial_bounds=f"POLYGON (({la0:.7f} {lo0:.7f}, {la1:.7f} {lo0:.7f}, {la1:.7f} {lo1:.7f}, "
-                                   f"{la0:.7f} {lo1:.7f}, {la0:.7f} {lo0:.7f}))")
+                 geospatial_bounds=(f"POLYGON (({la0:.7f} {lo0:.7f}, {la1:.7f} {lo0:.7f}, "
+                                    f"{la1:.7f} {lo1:.7f}, {la0:.7f} {lo1:.7f}, {la0:.7f} {lo0:.7f}))"))
     if tt.size:
         t0, t1 = float(tt.min()), float(tt.max())
-        iso = (lambda s: _dt.datetime.fromtimestamp(s, _dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"))
+
+        def iso(s):
+            return _dt.datetime.fromtimestamp(s, _dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+
         g.update(time_coverage_start=iso(t0), time_coverage_end=iso(t1),
                  time_coverage_duration=_iso_duration(t1 - t0))
         dt = np.diff(t_s)
@@ -459,7 +483,8 @@ def _global_attrs(df: pd.DataFrame, meta: StageMeta | None, names: list[str], lo
         if dt.size:
             g["time_coverage_resolution"] = _iso_duration(float(np.median(dt)))
     if meta is not None:
-        g["history"] = "; ".join(f"{r.get('time', '?')} driftproc {r.get('stage', '?')}" for r in meta.history)
+        g["history"] = "; ".join(f"{r.get('time', '?')} driftproc {r.get('stage', '?')}"
+                                 for r in meta.history)
         g["driftproc_stage"] = meta.stage
         g["driftproc_provenance"] = json.dumps(meta.to_json(), separators=(",", ":"), default=str)
         if meta.crs_epsg is not None:
@@ -499,7 +524,8 @@ def _dataset_spec(df: pd.DataFrame, meta: StageMeta | None, layout: str, attribu
     enc = [s.encode() for s in names]
     strlen = max(1, max(len(b) for b in enc))
     units = dict(meta.columns) if meta is not None and meta.columns else {}
-    gm = meta is not None and meta.crs_epsg is not None
+    epsg = meta.crs_epsg if meta is not None else None
+    gm = epsg is not None
     dims = {tdim: ntraj, odim: nobs, "drifter_strlen": strlen}
     var: list[tuple[str, tuple, np.ndarray, dict]] = []
     var.append(("id", (tdim,), np.arange(ntraj, dtype=np.int32),
@@ -518,7 +544,10 @@ def _dataset_spec(df: pd.DataFrame, meta: StageMeta | None, layout: str, attribu
                  "units": "seconds since 1970-01-01T00:00:00Z", "calendar": "standard",
                  "units_metadata": "leap_seconds: none", "axis": "T", "_FillValue": np.float64(np.nan),
                  "coverage_content_type": "coordinate"}))
-    lon, lat = _lonlat(df, meta) if {"lat", "lon"} <= set(df.columns) or gm else (np.full(len(df), np.nan),) * 2
+    if {"lat", "lon"} <= set(df.columns) or gm:
+        lon, lat = _lonlat(df, meta)
+    else:
+        lon = lat = np.full(len(df), np.nan)
     coords = "time lat lon" if "lat" in df.columns else "time"
     for c in df.columns:
         if c in ("drifter", "time"):
@@ -534,7 +563,7 @@ def _dataset_spec(df: pd.DataFrame, meta: StageMeta | None, layout: str, attribu
         elif c == "flag":
             bits = list(Flag)
             a.update(flag_masks=np.array([int(f) for f in bits], np.uint32).view(np.int32),
-                     flag_meanings=" ".join(f.name for f in bits),
+                     flag_meanings=" ".join(str(f.name) for f in bits),
                      comment="QC bit mask (uint32 bits stored as int32); several reasons may be set")
         elif c == "fix_quality":
             a.update(flag_values=np.array([q.value for q in FixQuality], np.int8),
@@ -552,11 +581,13 @@ def _dataset_spec(df: pd.DataFrame, meta: StageMeta | None, layout: str, attribu
         if gm and c in _ON_GRID:
             a["grid_mapping"] = "crs"
         if c in ("u", "v", "ax", "ay"):
-            a["comment"] = f"component along the UTM grid {'x (grid east)' if c in ('u', 'ax') else 'y (grid north)'} axis"
+            axis = "x (grid east)" if c in ("u", "ax") else "y (grid north)"
+            a["comment"] = f"component along the UTM grid {axis} axis"
         if c in ("x", "y", "x_raw", "y_raw", "u_cross", "u_long") and meta is not None and meta.frame:
             f = meta.frame
-            a["comment"] = (f"local shore-aligned frame: origin {f.get('origin_lat')}, {f.get('origin_lon')}; "
-                            f"x along bearing {f.get('shore_normal_deg')} deg (onshore), y 90 deg anticlockwise")
+            a["comment"] = (f"local shore-aligned frame: origin {f.get('origin_lat')}, "
+                            f"{f.get('origin_lon')}; x along bearing {f.get('shore_normal_deg')} deg "
+                            "(onshore), y 90 deg anticlockwise")
         if c not in ("lat", "lon"):
             a["coordinates"] = coords
         if c in ("lat", "lon", "easting", "northing") and "flag" in df.columns:
@@ -567,7 +598,7 @@ def _dataset_spec(df: pd.DataFrame, meta: StageMeta | None, layout: str, attribu
         elif layout == "incomplete":
             a["_FillValue"] = fill
         var.append((c, obs_dims, shape(arr, fill), a))
-    if gm:
+    if epsg is not None:
         # one (ignored) value per trajectory rather than a scalar: clouddrift's RaggedArray.from_xarray
         # takes len() of every variable, which a scalar does not have (CF 5.6 ignores the values)
         var.append(("crs", (tdim,), np.zeros(ntraj, np.int32),
@@ -575,7 +606,7 @@ def _dataset_spec(df: pd.DataFrame, meta: StageMeta | None, layout: str, attribu
                      "coverage_content_type": "referenceInformation", "units": "1",
                      "comment": "grid mapping (CF 5.6): its values are ignored; one per trajectory because "
                                 "clouddrift's RaggedArray.from_xarray takes len() of every variable",
-                     **_grid_mapping_attrs(meta.crs_epsg)}))
+                     **_grid_mapping_attrs(int(epsg))}))
     g = _global_attrs(df, meta, names, lon, lat, t_s)
     for k, v in (attributes or {}).items():
         g[str(k)] = v
@@ -605,6 +636,7 @@ def write_netcdf(df: pd.DataFrame, path, *, meta: StageMeta | None = None, layou
         ``license``, ...; see :data:`USER_ATTRIBUTES`).
     overwrite : bool
         Replace an existing file.
+
     """
     from scipy.io import netcdf_file
 
@@ -653,6 +685,7 @@ def to_xarray(data, meta: StageMeta | None = None, *, layout: str = "contiguous"
     xarray.Dataset
         The same variables and attributes as the file :func:`write_netcdf`
         writes; ``time`` decoded to ``datetime64``.
+
     """
     import xarray as xr
 
@@ -660,8 +693,8 @@ def to_xarray(data, meta: StageMeta | None = None, *, layout: str = "contiguous"
         from driftproc.io.stagefile import read_stage
 
         data, meta = read_stage(data)
-    dims, var, g = _dataset_spec(data, meta, layout, attributes)
-    raw = xr.Dataset(attrs={k: v for k, v in g.items()})
+    _, var, g = _dataset_spec(data, meta, layout, attributes)
+    raw = xr.Dataset(attrs=dict(g))
     for name, vdims, values, attrs in var:
         raw[name] = xr.Variable(vdims, values, attrs=dict(attrs))
     return xr.decode_cf(raw)
@@ -675,17 +708,22 @@ def export(df: pd.DataFrame, path, *, meta: StageMeta | None = None, fmt: str | 
     Parameters
     ----------
     df : DataFrame
+        Stage table.
     path : path
         ``.csv``, ``.nc``, ``.geojson`` (``.json``) or ``.geoparquet``.
     meta : StageMeta, optional
+        The table's payload (CRS, frame, provenance).
     fmt : {"csv", "netcdf", "geojson", "geoparquet"}, optional
+        Format (default: from the suffix).
     overwrite : bool
+        Replace an existing file.
     layout : {"contiguous", "incomplete"}
         NetCDF layout.
     geometry : {"points", "lines"}, optional
         GeoParquet geometry (default points).
     attributes : dict, optional
         NetCDF global attributes.
+
     """
     path = Path(os.fspath(path))
     fmt = fmt or FORMATS.get(path.suffix.lower())

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["plot_timeseries", "save_timeseries_figure", "runs"]
+__all__ = ["plot_timeseries", "runs", "save_timeseries_figure"]
 
 
 def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -32,7 +32,8 @@ def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _components(df: pd.DataFrame, local: bool):
-    if local and {"u_cross", "u_long"} <= set(df.columns) and np.isfinite(df["u_cross"].to_numpy(float)).any():
+    cols = set(df.columns)
+    if local and {"u_cross", "u_long"} <= cols and np.isfinite(df["u_cross"].to_numpy(float)).any():
         return ("u_cross", "cross-shore (onshore +)"), ("u_long", "longshore")
     return ("u", "u (grid east)"), ("v", "v (grid north)")
 
@@ -69,6 +70,7 @@ def plot_timeseries(
     Returns
     -------
     matplotlib.figure.Figure
+
     """
     import matplotlib
 
@@ -106,9 +108,11 @@ def plot_timeseries(
         seg = d["segment"].to_numpy() if "segment" in d.columns else np.zeros(len(d), int)
         brk = np.r_[False, seg[1:] != seg[:-1]]  # NaN at segment changes: never join across a gap
 
-        def line(col):
+        gap = brk | (seg < 0)
+
+        def line(col, d=d, gap=gap):
             y = d[col].to_numpy(dtype=float).copy() if col in d.columns else np.full(len(d), np.nan)
-            y[brk | (seg < 0)] = np.nan
+            y[gap] = np.nan
             return y
 
         ax.axhline(0.0, color="0.6", lw=0.6, zorder=1)
@@ -139,14 +143,15 @@ def plot_timeseries(
                                zorder=0)
     axes[-1].xaxis.set_major_formatter(mdates.ConciseDateFormatter(axes[-1].xaxis.get_major_locator()))
     axes[-1].set_xlabel("time (UTC)")
-    handles, labels = axes[0].get_legend_handles_labels()
+    handles = axes[0].get_legend_handles_labels()[0]
     handles += [Patch(color="tab:red", alpha=0.28, lw=0, label="surfing event"),
                 Patch(color="0.5", alpha=0.18, lw=0, label="filter edge zone")]
     if win:
         from matplotlib.lines import Line2D
 
         handles += [Line2D([], [], color="tab:green", ls="--", label="deployment window"),
-                    Patch(facecolor="none", edgecolor="tab:green", hatch="///", alpha=0.5, label="outside window")]
+                    Patch(facecolor="none", edgecolor="tab:green", hatch="///", alpha=0.5,
+                          label="outside window")]
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
     if title:
         fig.suptitle(title)
@@ -168,6 +173,7 @@ def save_timeseries_figure(df: pd.DataFrame, path, **kwargs):
     Returns
     -------
     path
+
     """
     import matplotlib
 

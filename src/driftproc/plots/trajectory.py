@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["plot_trajectories", "save_trajectory_figure", "frame_axes"]
+__all__ = ["frame_axes", "plot_trajectories", "save_trajectory_figure"]
 
 
 def frame_axes(df: pd.DataFrame, local: bool, meta_frame: dict | None = None, crs_epsg: int | None = None):
@@ -43,14 +43,15 @@ def frame_axes(df: pd.DataFrame, local: bool, meta_frame: dict | None = None, cr
         ``cols`` (horizontal, vertical column names), ``origin`` (m, subtracted
         from them), ``swap`` (local frame: longshore horizontal),
         ``xlabel``, ``ylabel`` and ``origin_text``.
+
     """
     if local and {"x", "y"} <= set(df.columns) and np.isfinite(df["x"].to_numpy(dtype=float)).any():
         org = ""
         if meta_frame and "origin_lat" in meta_frame:
-            org = (f"origin {abs(meta_frame['origin_lat']):.5f}°{'S' if meta_frame['origin_lat'] < 0 else 'N'}, "
-                   f"{abs(meta_frame['origin_lon']):.5f}°{'W' if meta_frame['origin_lon'] < 0 else 'E'}"
-                   + (f"; onshore bearing {meta_frame['shore_normal_deg']:g}°" if "shore_normal_deg" in meta_frame
-                      else ""))
+            la, lo = float(meta_frame["origin_lat"]), float(meta_frame["origin_lon"])
+            org = f"origin {abs(la):.5f}°{'S' if la < 0 else 'N'}, {abs(lo):.5f}°{'W' if lo < 0 else 'E'}"
+            if "shore_normal_deg" in meta_frame:
+                org += f"; onshore bearing {meta_frame['shore_normal_deg']:g}°"
         return {"cols": ("y", "x"), "origin": (0.0, 0.0), "swap": True,
                 "xlabel": "longshore y (m from origin)", "ylabel": "cross-shore x (m from origin, onshore +)",
                 "origin_text": org}
@@ -127,7 +128,8 @@ def _label_starts(ax, starts, data_xy, fontsize: float = 8.0) -> None:
                 continue
             if any(not (r[2] < q[0] or r[0] > q[2] or r[3] < q[1] or r[1] > q[3]) for q in placed):
                 continue
-            cost = np.count_nonzero((pts[:, 0] > r[0]) & (pts[:, 0] < r[2]) & (pts[:, 1] > r[1]) & (pts[:, 1] < r[3]))
+            inside = (pts[:, 0] > r[0]) & (pts[:, 0] < r[2]) & (pts[:, 1] > r[1]) & (pts[:, 1] < r[3])
+            cost = float(np.count_nonzero(inside))
             if cost < best_cost:
                 best, best_cost = (dx, dy, r), cost
         if best is None:
@@ -195,6 +197,7 @@ def plot_trajectories(
     Returns
     -------
     matplotlib.figure.Figure
+
     """
     import matplotlib
 
@@ -234,7 +237,7 @@ def plot_trajectories(
         fin = sp[np.isfinite(sp)]
         vmax_ms = float(np.percentile(fin, 99)) if fin.size else 1.0
         vmax_ms = max(vmax_ms, 0.1)
-    lc = LineCollection(pts, cmap="viridis", norm=plt.Normalize(0.0, vmax_ms), linewidths=1.6, zorder=2)
+    lc = LineCollection(list(pts), cmap="viridis", norm=plt.Normalize(0.0, vmax_ms), linewidths=1.6, zorder=2)
     lc.set_array(col)
     ax.add_collection(lc)
     cb = fig.colorbar(lc, ax=ax, shrink=0.8, pad=0.02, extend="max", extendfrac=0.03)
@@ -307,6 +310,7 @@ def save_trajectory_figure(df: pd.DataFrame, path, **kwargs):
     **kwargs
         Passed to :func:`plot_trajectories` (``local``, ``surfing``,
         ``spikes``, ``frame``, ``crs_epsg``, ``title``, ...).
+
     """
     import matplotlib
 
