@@ -156,18 +156,20 @@ def _newest_cf():
     return max(cf, key=lambda k: tuple(int(x) for x in k[3:].split(".")))
 
 
-@pytest.mark.parametrize("which", ["nc", "nci"])
-def test_compliance_checker_finds_no_high_or_medium_failures(files, table, which):
-    pytest.importorskip("compliance_checker")
-    cf = _newest_cf()
-    fails = _failures(files[which], [cf, "acdd:1.3"])
-    df = table[0]
-    # ACDD asks every variable for a standard_name; CF has none for u, v, hdop, the local frame ...
-    no_cf_name = {
+def _no_cf_name(df):
+    """ACDD asks every variable for a standard_name; CF has none for u, v, hdop, the local frame ..."""
+    return {
         f'variable "{c}" missing the following attributes:'
         for c in [*df.columns, "crs"]
         if c not in STANDARD_NAMES
     }
+
+
+def test_compliance_checker_finds_no_high_or_medium_failures(files, table):
+    """The padded layout with the owner's attributes: nothing but the standard names CF lacks."""
+    pytest.importorskip("compliance_checker")
+    fails = _failures(files["nci"], [_newest_cf(), "acdd:1.3"])
+    no_cf_name = _no_cf_name(table[0])
     left = [f for f in fails if not (f[0] == "acdd:1.3" and f[1] in no_cf_name and f[2] == "standard_name")]
     assert left == []
     # ... and every variable CF does have a name for carries it
@@ -175,12 +177,20 @@ def test_compliance_checker_finds_no_high_or_medium_failures(files, table, which
 
 
 def test_without_owner_attributes_only_those_are_missing(table, tmp_path):
+    """The ragged layout without them: the owner's ACDD attributes are all the checker misses."""
     pytest.importorskip("compliance_checker")
     df, meta = table
     write_netcdf(df, tmp_path / "bare.nc", meta=meta)
-    fails = _failures(tmp_path / "bare.nc", ["acdd:1.3"])
+    fails = _failures(tmp_path / "bare.nc", [_newest_cf(), "acdd:1.3"])
     globals_missing = {m.split()[0].split("/")[0] for t, n, m in fails if n == "Global Attributes"}
     assert globals_missing == set(USER_ATTRIBUTES)
+    no_cf_name = _no_cf_name(df)
+    left = [
+        f
+        for f in fails
+        if f[1] != "Global Attributes" and not (f[1] in no_cf_name and f[2] == "standard_name")
+    ]
+    assert left == []
 
 
 # ----------------------------------------------------------------------------- CF attributes
