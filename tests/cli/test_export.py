@@ -133,3 +133,39 @@ def test_netcdf_refuses_interleaved_drifters(velocity_file, tmp_path):
     mixed = pd.concat([df.iloc[:10], df[df["drifter"] != df["drifter"].iloc[0]].iloc[:10], df.iloc[10:20]])
     with pytest.raises(OutputError, match="contiguous"):
         write_netcdf(mixed, tmp_path / "x.nc", meta=meta)
+
+
+def test_the_sample_runs_export_passes_the_compliance_checker(velocity_file, tmp_path):
+    """The real chain's file (every column the stages write), not only the synthetic one."""
+    pytest.importorskip("compliance_checker")
+    import warnings
+
+    from driftproc.io.export import STANDARD_NAMES, USER_ATTRIBUTES
+
+    nc = tmp_path / "cc.nc"
+    attrs = [a for k in USER_ATTRIBUTES for a in ("--attr", f"{k}=x")]
+    assert CliRunner().invoke(cli, ["export", str(velocity_file), "-o", str(nc), *attrs]).exit_code == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        from compliance_checker.runner import CheckSuite, ComplianceChecker
+
+        CheckSuite.load_all_available_checkers()
+        report = tmp_path / "cc.json"
+        ComplianceChecker.run_checker(
+            str(nc), ["cf:1.11", "acdd:1.3"], 0, "normal", output_filename=str(report), output_format="json"
+        )
+    res = json.loads(report.read_text())
+    fails = [
+        (t, r["name"], m)
+        for t in res
+        for p in ("high_priorities", "medium_priorities")
+        for r in res[t][p]
+        if r["value"][0] < r["value"][1]
+        for m in r["msgs"]
+    ]
+    ok = {
+        f'variable "{c}" missing the following attributes:'
+        for c in read_stage(velocity_file)[0].columns
+        if c not in STANDARD_NAMES
+    } | {'variable "crs" missing the following attributes:'}
+    assert [f for f in fails if not (f[1] in ok and f[2] == "standard_name")] == []

@@ -361,3 +361,14 @@ def test_geoparquet_lines_carry_vertex_times(table, tmp_path):
         first, pd.DatetimeIndex(df["time"][(df["drifter"] == "D01") & (df["segment"] == 1)])
     )
     assert json.loads(pq.read_schema(path).metadata[b"driftproc"])["stage"] == "velocity"
+
+
+def test_columns_with_any_header_become_valid_variable_names(table, tmp_path):
+    xr = pytest.importorskip("xarray")
+    df, meta = table
+    odd = df.assign(**{"Speed (km/h)": 3.6 * df["speed"], "2nd": 1.0})
+    write_netcdf(odd, tmp_path / "odd.nc", meta=meta)
+    with xr.open_dataset(tmp_path / "odd.nc") as ds:
+        assert ds["Speed_km_h"].attrs["long_name"] == "Speed (km/h)"
+        np.testing.assert_array_equal(ds["Speed_km_h"].values, odd["Speed (km/h)"].to_numpy())
+        assert "v_2nd" in ds

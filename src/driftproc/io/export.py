@@ -71,6 +71,7 @@ import datetime as _dt
 import io
 import json
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -254,8 +255,8 @@ def segment_summaries(df: pd.DataFrame, meta: StageMeta | None = None) -> list[d
         props: dict[str, Any] = {
             "drifter": str(df["drifter"].iloc[a]),
             "segment": int(seg[a]),
-            "start": t[r[0]].isoformat(),
-            "end": t[r[-1]].isoformat(),
+            "start": _iso_z(t[r[:1]])[0],
+            "end": _iso_z(t[r[-1:]])[0],
             "samples": int(r.size),
         }
         if speed is not None:
@@ -395,6 +396,27 @@ def _nc_data(arr: np.ndarray):
         size = arr.dtype.itemsize
         return arr.astype(np.int32 if size > 2 else (np.int16 if size == 2 else np.int8)), "i"
     return None, None
+
+
+def _nc_name(column: str, taken: set) -> str:
+    """A NetCDF/CF variable name for a column: letters, digits, underscores, starting with a letter.
+
+    Extra columns of CSV logs keep the file's header (``Speed (km/h)``); the
+    original name stays in ``long_name``.
+
+    >>> _nc_name("Speed (km/h)", set())
+    'Speed_km_h'
+    >>> _nc_name("2nd", set())
+    'v_2nd'
+    """
+    name = re.sub(r"[^A-Za-z0-9_]+", "_", column).strip("_") or "v"
+    if not name[0].isalpha():
+        name = "v_" + name
+    base, k = name, 1
+    while name in taken:
+        k += 1
+        name = f"{base}_{k}"
+    return name
 
 
 #: NetCDF default fill values (netcdf.h) for padding integer variables
@@ -597,7 +619,8 @@ def _dataset_spec(df: pd.DataFrame, meta: StageMeta | None, layout: str, attribu
             a["_FillValue"] = arr.dtype.type(np.nan)
         elif layout == "incomplete":
             a["_FillValue"] = fill
-        var.append((c, obs_dims, shape(arr, fill), a))
+        name = _nc_name(str(c), {v[0] for v in var} | set(df.columns) - {c})
+        var.append((name, obs_dims, shape(arr, fill), a))
     if epsg is not None:
         # one (ignored) value per trajectory rather than a scalar: clouddrift's RaggedArray.from_xarray
         # takes len() of every variable, which a scalar does not have (CF 5.6 ignores the values)
