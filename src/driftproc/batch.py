@@ -428,13 +428,18 @@ def merge_configs(base: dict, local: dict) -> dict:
 
 def _deployment_config(folder: Path, config: dict, config_path) -> tuple[dict, list[str], str | None]:
     """The config for one deployment, the config files it comes from, and its name in messages."""
-    from driftproc.config import load_config
+    from driftproc.config import check_keys, load_config
+    from driftproc.pipeline import RUN_TABLES
 
     paths = [str(config_path)] if config_path else []
     local = folder / LOCAL_CONFIG
     if not local.is_file():
         return config, paths, str(config_path) if config_path else None
-    cfg = merge_configs(config, load_config(local))
+    local_cfg = load_config(local)
+    # a deployment's own config holds run tables only: anything else is a typo (the pipeline then
+    # checks every key of those tables)
+    check_keys(local_cfg, RUN_TABLES, "top level", source=str(local))
+    cfg = merge_configs(config, local_cfg)
     return cfg, [*paths, str(local)], " + ".join([*paths, str(local)])
 
 
@@ -467,7 +472,13 @@ def _plan(root: Path, outroot: Path, config: dict, config_path, overwrite, figur
         outd = outroot / rel
         if outd.resolve() in in_dirs or d.resolve().is_relative_to(outd.resolve()):
             raise OutputError(f"{outd}: output folder of {name} is an input folder; choose another -o folder")
-        cfg, cfg_paths, cfg_source = _deployment_config(d, config, config_path)
+        try:
+            cfg, cfg_paths, cfg_source = _deployment_config(d, config, config_path)
+        except DriftprocError as e:  # a bad driftproc.toml fails that deployment only
+            done.append(DeploymentResult(deployment=name, status="failed", stage="config",
+                                         file=str(d / LOCAL_CONFIG), message=str(e), input_dir=str(d),
+                                         output_dir=str(outd)))
+            continue
         opts = _run_options(cfg, figure, local_frame, keep_stages)
         chash = config_hash(cfg, opts)
         if not overwrite:

@@ -49,7 +49,7 @@ INCOMPLETE_MARKER = ".driftproc-run-incomplete"
 #: text outputs of every run
 SUMMARY_FILES = ("summary.txt", "summary.json")
 #: figures a run draws (with ``figure``)
-FIGURE_FILES = ("trajectory.png",)
+FIGURE_FILES = ("trajectory.png", "timeseries.png")
 
 
 def output_names(figure: bool = True, keep_stages: bool = False) -> list[str]:
@@ -189,25 +189,26 @@ def drifter_summary(ingest_df, gaps_rep: dict, surf_rep: dict, vel_df) -> dict:
 
 
 def format_summary(summary: dict) -> str:
-    """The per-drifter summary as a text table (columns widen for long drifter names)."""
+    """The per-drifter summary as a text table (columns widen for long drifter names).
+
+    The speed columns carry the names of their ``summary.json`` keys.
+    """
+    from driftproc.textfmt import format_table
 
     def f(x, fmt):
-        return "-" if x is None else format(x, fmt)
+        return None if x is None else format(x, fmt)
 
-    w = max(10, *(len(str(d)) + 2 for d in summary["drifters"])) if summary["drifters"] else 10
-    hdr = (f"{'drifter':<{w}}{'fixes':>8}{'rejected':>9}{'filled':>8}{'gaps':>6}{'long':>6}{'segs':>6}"
-           f"{'surf_ev':>8}{'surf_s':>8}{'mean_ms':>9}{'max_ms':>8}")
-    lines = [hdr]
-    for d, r in summary["drifters"].items():
-        lines.append(
-            f"{d:<{w}}{r['fixes']:>8}{r['rejected']:>9}{r['samples_filled']:>8}{r['gaps_filled']:>6}"
-            f"{r['long_gaps']:>6}{r['segments']:>6}{r['surfing_events']:>8}{r['surfing_s']:>8.0f}"
-            f"{f(r['mean_speed_ms'], '.3f'):>9}{f(r['max_speed_ms'], '.3f'):>8}"
-        )
-    lines.append("")
-    lines.append("gaps: samples filled across short gaps, short gaps filled, long gaps (track split); "
-                 "speeds (m/s) exclude filter edge zones")
-    return "\n".join(lines)
+    header = ["drifter", "fixes", "rejected", "filled", "gaps", "long", "segs", "surf_ev", "surf_s",
+              "mean_speed_ms", "max_speed_ms"]
+    rows = [[d, r["fixes"], r["rejected"], r["samples_filled"], r["gaps_filled"], r["long_gaps"], r["segments"],
+             r["surfing_events"], f(r["surfing_s"], ".0f"), f(r["mean_speed_ms"], ".3f"),
+             f(r["max_speed_ms"], ".3f")] for d, r in summary["drifters"].items()]
+    return "\n".join([
+        format_table(header, [[c if c is None else str(c) for c in row] for row in rows]),
+        "",
+        "filled: samples filled across short gaps; gaps: short gaps filled; long: long gaps (track split); "
+        "speeds in m/s, filter edge zones excluded",
+    ])
 
 
 # ----------------------------------------------------------------------------- the run
@@ -370,7 +371,7 @@ def run_deployment(
         except DriftprocError as e:
             raise RunFailed(str(e), "summary", str(out / "summary.txt")) from None
         if figure:
-            _figures(out, frames, summary, paths, local_frame)
+            _figures(out, frames, summary, paths, local_frame, meta)
             written.extend(out / n for n in FIGURE_FILES)
             step("figure")
         while pending:  # the velocity file: raise its error here, if any
@@ -423,14 +424,20 @@ def _summary(inputs, out: Path, res, reports: dict, frames: dict, meta, keep_sta
     }
 
 
-def _figures(out: Path, frames: dict, summary: dict, inputs, local_frame: bool) -> None:
+def _figures(out: Path, frames: dict, summary: dict, inputs, local_frame: bool, meta) -> None:
+    from driftproc.plots.timeseries import save_timeseries_figure
     from driftproc.plots.trajectory import save_trajectory_figure
 
     title = f"{len(summary['drifters'])} drifter(s), {Path(str(inputs[0])).name}"
     # surfing samples at their positions before rejection (same rows as the surfing table)
     marks = frames["gaps"].assign(surfing=frames["surfing"]["surfing"].to_numpy())
-    try:
-        save_trajectory_figure(frames["velocity"], out / "trajectory.png", local=local_frame,
-                               surfing=marks, title=title)
-    except (DriftprocError, ValueError, OSError) as e:
-        raise RunFailed(str(e), "figure", str(out / "trajectory.png")) from None
+    windows = [(w["drifter"], w["start"], w["end"]) for w in summary.get("windows") or []] or None
+    for name, draw, kw in (
+        ("trajectory.png", save_trajectory_figure,
+         {"surfing": marks, "frame": meta.frame, "crs_epsg": meta.crs_epsg}),
+        ("timeseries.png", save_timeseries_figure, {"windows": windows}),
+    ):
+        try:
+            draw(frames["velocity"], out / name, local=local_frame, title=title, **kw)
+        except (DriftprocError, ValueError, OSError) as e:
+            raise RunFailed(str(e), "figure", str(out / name)) from None

@@ -89,6 +89,11 @@ def test_folders_without_logs_are_reported_and_a_local_config_overrides(deployme
     r = CliRunner().invoke(cli, ["batch", str(root), "-o", str(tmp_path / "out"), "--workers", "0",
                                  "--no-figure", "--config", str(cfg)])
     assert "1 ok, 1 skipped" in r.output, r.output
+    (root / "day2" / "driftproc.toml").write_text("[filtr]\ncutoff_hz = 0.03\n")  # a typo: that day fails
+    r = CliRunner().invoke(cli, ["batch", str(root), "-o", str(tmp_path / "out"), "--workers", "0",
+                                 "--no-figure", "--config", str(cfg)])
+    assert r.exit_code == 1 and "0 ok, 1 skipped, 1 failed" in r.output, r.output
+    assert "unknown key 'filtr' in [top level]" in r.output and "day2/driftproc.toml" in r.output
 
 
 # ----------------------------------------------------------------------------- equality with serial run

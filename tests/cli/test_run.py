@@ -15,7 +15,7 @@ from driftproc.io.stagefile import read_stage
 
 REPO = Path(__file__).resolve().parents[2]
 FILES = ["ingest.parquet", "gaps.parquet", "surfing.parquet", "filtered.parquet", "velocity.parquet",
-         "summary.txt", "summary.json", "trajectory.png"]
+         "summary.txt", "summary.json", "trajectory.png", "timeseries.png"]
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +32,8 @@ def test_run_without_config_writes_every_file(ran):
     for f in FILES:
         assert (out / f).is_file(), f
     assert (out / "trajectory.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "D01" in text and "mean_ms" in text
+    assert (out / "timeseries.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "D01" in text and "mean_speed_ms" in text
     df, meta = read_stage(out / "velocity.parquet")
     need = {"drifter", "time", "easting", "northing", "u", "v", "ax", "ay", "segment", "interpolated", "surfing"}
     assert need <= set(df.columns)
@@ -125,7 +126,8 @@ def test_config_tables_and_unknown_keys(sample_data, tmp_path):
     assert not (out / "trajectory.png").exists()
     hist = read_stage(out / "velocity.parquet")[1].history
     assert hist[3]["parameters"]["cutoff_hz"] == 0.03 and hist[2]["parameters"]["speed_threshold_ms"] == 2.5
-    for text, key in (("[filter]\ncutof_hz = 1\n", "cutof_hz"), ("[filters]\n", "filters"), ("[run]\nfigures = 1\n", "figures")):
+    for text, key in (("[filter]\ncutof_hz = 1\n", "cutof_hz"), ("[filters]\n", "filters"),
+                      ("[run]\nfigures = 1\n", "figures")):
         cfg.write_text(text)
         r = CliRunner().invoke(cli, ["run", str(sample_data / "deployments" / "citybeach_b"), "-o", str(tmp_path / "x"),
                                      "--config", str(cfg)])

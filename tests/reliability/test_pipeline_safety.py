@@ -185,6 +185,7 @@ def test_two_runs_identical_apart_from_time_stamps(sample_data, tmp_path):
         outs.append(out)
     assert_same_run(*outs)
     assert (outs[0] / "trajectory.png").read_bytes() == (outs[1] / "trajectory.png").read_bytes()
+    assert (outs[0] / "timeseries.png").read_bytes() == (outs[1] / "timeseries.png").read_bytes()
     # the only differences in the stage files' payloads are the time stamps (and hashes of stamped files)
     a = json.loads(pq.read_schema(outs[0] / "velocity.parquet").metadata[METADATA_KEY])
     b = json.loads(pq.read_schema(outs[1] / "velocity.parquet").metadata[METADATA_KEY])

@@ -61,7 +61,8 @@ class _Progress:
 @click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
               help="Output folder (created if needed).")
 @format_opt
-@click.option("--figure/--no-figure", default=True, show_default=True, help="Write trajectory.png.")
+@click.option("--figure/--no-figure", default=True, show_default=True,
+              help="Write trajectory.png and timeseries.png.")
 @click.option("--local/--utm", "local_frame", default=True, show_default=True,
               help="Draw the figure in the local frame when one is configured, else UTM.")
 @click.option("--keep-stages/--no-keep-stages", default=False, show_default=True,
@@ -76,7 +77,7 @@ def run(ctx, inputs, output, format, figure, local_frame, keep_stages, progress,
     """The whole chain, ingest -> gaps -> surfing -> filter -> velocity.
 
     INPUT... are raw logs or folders of logs.  Writes velocity.parquet,
-    summary.txt, summary.json and trajectory.png into OUTPUT (every stage's
+    summary.txt, summary.json, trajectory.png and timeseries.png into OUTPUT (every stage's
     table too with --keep-stages).  Parameters are read from the config's
     [ingest], [gaps], [surfing], [filter], [velocity] and [run] tables
     (defaults everywhere without --config).
