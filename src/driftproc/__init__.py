@@ -33,6 +33,7 @@ _LAZY = {
     "RunFailed": "driftproc.errors",
     "read_stage": "driftproc.io.stagefile",
     "write_stage": "driftproc.io.stagefile",
+    "to_xarray": "driftproc.io.export",
 }
 
 __all__ = ["__version__", *_LAZY]
