@@ -49,7 +49,7 @@ def test_waves_writes_csv_json_and_figure(gaps_file, tmp_path):
     assert len(sp) == 2 and len(sp[0]["energy_m2_hz"]) == len(sp[0]["frequency_hz"])
     assert js["parameters"]["depth_m"] == 6.0 and js["provenance"]["stage"] == "waves"
     assert (out / "wave_spectra.png").stat().st_size > 1000
-    assert "Hs_m" in res.output
+    assert "hs_m" in res.output and "dir_deg" in res.output
     # an existing output is refused
     res = CliRunner().invoke(cli, ["waves", str(gp), "-o", str(out), "--depth-m", "6"])
     assert res.exit_code == 1 and "--overwrite" in res.output

@@ -25,15 +25,16 @@ def _fmt(v, spec):
 
 
 def format_table(bursts) -> str:
-    """Readable table of the burst statistics."""
-    lines = [f"{'drifter':<10} {'start (UTC)':<20} {'Hs_m':>6} {'Tp_s':>6} {'Te_s':>6} {'dir':>6} "
-             f"{'spread':>6} {'fs_Hz':>6}  quality"]
+    """Readable table of the burst statistics (columns named as in waves.csv)."""
+    from driftproc.textfmt import format_table as _table
+
+    rows = []
     for r in bursts.itertuples(index=False):
         start = r.start.strftime("%Y-%m-%d %H:%M:%S") if r.start == r.start else "-"
-        lines.append(f"{r.drifter:<10} {start:<20} {_fmt(r.hs_m, '6.3f')} {_fmt(r.tp_s, '6.2f')} "
-                     f"{_fmt(r.te_s, '6.2f')} {_fmt(r.dir_deg, '6.0f')} {_fmt(r.spread_deg, '6.0f')} "
-                     f"{_fmt(r.fs_hz, '6.3g')}  {r.quality}")
-    return "\n".join(lines)
+        rows.append([r.drifter, start, _fmt(r.hs_m, ".3f"), _fmt(r.tp_s, ".2f"), _fmt(r.te_s, ".2f"),
+                     _fmt(r.dir_deg, ".0f"), _fmt(r.spread_deg, ".0f"), _fmt(r.fs_hz, ".3g"), r.quality])
+    return _table(["drifter", "start (UTC)", "hs_m", "tp_s", "te_s", "dir_deg", "spread_deg", "fs_hz",
+                   "quality"], rows, align="<<>>>>>><")
 
 
 @click.command(name="waves")
