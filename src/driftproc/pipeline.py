@@ -27,10 +27,11 @@ from __future__ import annotations
 import json
 import logging
 import os
+from collections.abc import Callable, Iterable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 from driftproc.errors import ConfigError, DriftprocError, RunFailed
 from driftproc.stages.registry import STAGES, processing_stages
@@ -48,7 +49,7 @@ INCOMPLETE_MARKER = ".driftproc-run-incomplete"
 #: text outputs of every run
 SUMMARY_FILES = ("summary.txt", "summary.json")
 #: figures a run draws (with ``figure``)
-FIGURE_FILES = ("trajectory.png",)
+FIGURE_FILES = ("trajectory.png", "timeseries.png")
 
 
 def output_names(figure: bool = True, keep_stages: bool = False) -> list[str]:
@@ -129,7 +130,7 @@ def resolve_config(config: dict | str | os.PathLike | None, source: str | None =
     if config is None or isinstance(config, dict):
         cfg, src = dict(config or {}), source or "config"
     else:
-        cfg, src = load_config(config), source or str(config)
+        cfg, src = load_config(Path(config)), source or str(config)
     out: dict[str, Any] = {}
     for name in RUN_TABLES:
         t = cfg.get(name, {})
@@ -188,25 +189,26 @@ def drifter_summary(ingest_df, gaps_rep: dict, surf_rep: dict, vel_df) -> dict:
 
 
 def format_summary(summary: dict) -> str:
-    """The per-drifter summary as a text table (columns widen for long drifter names)."""
+    """The per-drifter summary as a text table (columns widen for long drifter names).
+
+    The speed columns carry the names of their ``summary.json`` keys.
+    """
+    from driftproc.textfmt import format_table
 
     def f(x, fmt):
-        return "-" if x is None else format(x, fmt)
+        return None if x is None else format(x, fmt)
 
-    w = max(10, *(len(str(d)) + 2 for d in summary["drifters"])) if summary["drifters"] else 10
-    hdr = (f"{'drifter':<{w}}{'fixes':>8}{'rejected':>9}{'filled':>8}{'gaps':>6}{'long':>6}{'segs':>6}"
-           f"{'surf_ev':>8}{'surf_s':>8}{'mean_ms':>9}{'max_ms':>8}")
-    lines = [hdr]
-    for d, r in summary["drifters"].items():
-        lines.append(
-            f"{d:<{w}}{r['fixes']:>8}{r['rejected']:>9}{r['samples_filled']:>8}{r['gaps_filled']:>6}"
-            f"{r['long_gaps']:>6}{r['segments']:>6}{r['surfing_events']:>8}{r['surfing_s']:>8.0f}"
-            f"{f(r['mean_speed_ms'], '.3f'):>9}{f(r['max_speed_ms'], '.3f'):>8}"
-        )
-    lines.append("")
-    lines.append("gaps: samples filled across short gaps, short gaps filled, long gaps (track split); "
-                 "speeds (m/s) exclude filter edge zones")
-    return "\n".join(lines)
+    header = ["drifter", "fixes", "rejected", "filled", "gaps", "long", "segs", "surf_ev", "surf_s",
+              "mean_speed_ms", "max_speed_ms"]
+    rows = [[d, r["fixes"], r["rejected"], r["samples_filled"], r["gaps_filled"], r["long_gaps"], r["segments"],
+             r["surfing_events"], f(r["surfing_s"], ".0f"), f(r["mean_speed_ms"], ".3f"),
+             f(r["max_speed_ms"], ".3f")] for d, r in summary["drifters"].items()]
+    return "\n".join([
+        format_table(header, [[c if c is None else str(c) for c in row] for row in rows]),
+        "",
+        "filled: samples filled across short gaps; gaps: short gaps filled; long: long gaps (track split); "
+        "speeds in m/s, filter edge zones excluded",
+    ])
 
 
 # ----------------------------------------------------------------------------- the run
@@ -291,7 +293,7 @@ def run_deployment(
     from driftproc.io.stagefile import atomic_write, sha256_file, write_stage
     from driftproc.stages.chain import apply_stage
 
-    inputs = [str(i) for i in inputs]
+    paths = [str(i) for i in inputs]
     out = Path(outdir)
     step = on_step or (lambda name: None)
     try:
@@ -307,16 +309,16 @@ def run_deployment(
     # ingest first: nothing but the marker is written before the logs proved usable
     ingest = stage_spec("ingest")
     try:
-        res = ingest.load()(inputs, config=tables["ingest"])
+        res = ingest.load()(paths, config=tables["ingest"])
     except (DriftprocError, ValueError) as e:
         _abandon(marker)
-        raise RunFailed(str(e), "ingest", ", ".join(inputs)) from None
+        raise RunFailed(str(e), "ingest", ", ".join(paths)) from None
     for path, msg in res.errors:
         log.error("%s: %s", path, msg)
     if _usable(res.track) == 0:
         _abandon(marker)
-        raise RunFailed(f"no usable fix in {', '.join(inputs)} ({_rejection_reasons(res)}); nothing written",
-                        "ingest", ", ".join(inputs))
+        raise RunFailed(f"no usable fix in {', '.join(paths)} ({_rejection_reasons(res)}); nothing written",
+                        "ingest", ", ".join(paths))
     stage_text = {"ingest": ingest.format_report(res)}
     log.info("%s", stage_text["ingest"])
     step("ingest")
@@ -345,7 +347,7 @@ def run_deployment(
         df, meta = res.track, res.meta
         if keep_stages:
             p = out / ingest.file
-            pending.append(("ingest", p, pool.submit(_write, res.track, p, res.meta, inputs)))
+            pending.append(("ingest", p, pool.submit(_write, res.track, p, res.meta, paths)))
         for name in processing_stages():
             spec = stage_spec(name)
             try:
@@ -362,14 +364,14 @@ def run_deployment(
                 p = out / spec.file
                 pending.append((name, p, pool.submit(_write, df, p, meta, [])))
             step(name)
-        summary = _summary(inputs, out, res, reports, frames, meta, keep_stages)
+        summary = _summary(paths, out, res, reports, frames, meta, keep_stages)
         text = format_summary(summary)
         try:
             atomic_write(out / "summary.txt", lambda f: f.write((text + "\n").encode()))
         except DriftprocError as e:
             raise RunFailed(str(e), "summary", str(out / "summary.txt")) from None
         if figure:
-            _figures(out, frames, summary, inputs, local_frame)
+            _figures(out, frames, summary, paths, local_frame, meta)
             written.extend(out / n for n in FIGURE_FILES)
             step("figure")
         while pending:  # the velocity file: raise its error here, if any
@@ -422,14 +424,20 @@ def _summary(inputs, out: Path, res, reports: dict, frames: dict, meta, keep_sta
     }
 
 
-def _figures(out: Path, frames: dict, summary: dict, inputs, local_frame: bool) -> None:
+def _figures(out: Path, frames: dict, summary: dict, inputs, local_frame: bool, meta) -> None:
+    from driftproc.plots.timeseries import save_timeseries_figure
     from driftproc.plots.trajectory import save_trajectory_figure
 
     title = f"{len(summary['drifters'])} drifter(s), {Path(str(inputs[0])).name}"
     # surfing samples at their positions before rejection (same rows as the surfing table)
     marks = frames["gaps"].assign(surfing=frames["surfing"]["surfing"].to_numpy())
-    try:
-        save_trajectory_figure(frames["velocity"], out / "trajectory.png", local=local_frame,
-                               surfing=marks, title=title)
-    except (DriftprocError, ValueError, OSError) as e:
-        raise RunFailed(str(e), "figure", str(out / "trajectory.png")) from None
+    windows = [(w["drifter"], w["start"], w["end"]) for w in summary.get("windows") or []] or None
+    for name, draw, kw in (
+        ("trajectory.png", save_trajectory_figure,
+         {"surfing": marks, "frame": meta.frame, "crs_epsg": meta.crs_epsg}),
+        ("timeseries.png", save_timeseries_figure, {"windows": windows}),
+    ):
+        try:
+            draw(frames["velocity"], out / name, local=local_frame, title=title, **kw)
+        except (DriftprocError, ValueError, OSError) as e:
+            raise RunFailed(str(e), "figure", str(out / name)) from None
