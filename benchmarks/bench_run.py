@@ -54,7 +54,8 @@ def ensure_file(n_epochs: int) -> Path:
         DATA.mkdir(parents=True, exist_ok=True)
         t = time.perf_counter()
         info = write_benchmark_nmea(path, n_epochs=n_epochs)
-        print(f"generated {path} ({info['lines']:,} lines, {info['bytes'] / 1e6:.0f} MB) in {time.perf_counter() - t:.0f} s")
+        took = time.perf_counter() - t
+        print(f"generated {path} ({info['lines']:,} lines, {info['bytes'] / 1e6:.0f} MB) in {took:.0f} s")
     return path
 
 
@@ -125,7 +126,8 @@ def baseline(path: Path, out: Path, max_lines: int | None) -> dict:
     t = time.perf_counter()
 
     def surf(s):
-        sp = np.hypot(s["easting"].shift(-2) - s["easting"].shift(2), s["northing"].shift(-2) - s["northing"].shift(2)) / 4.0
+        de = s["easting"].shift(-2) - s["easting"].shift(2)
+        sp = np.hypot(de, s["northing"].shift(-2) - s["northing"].shift(2)) / 4.0
         fast = sp > 2.0
         runs = (fast != fast.shift()).cumsum()
         length = fast.groupby(runs).transform("size")

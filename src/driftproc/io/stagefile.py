@@ -106,7 +106,7 @@ class StageMeta:
         }
 
     @classmethod
-    def from_json(cls, d: dict) -> "StageMeta":
+    def from_json(cls, d: dict) -> StageMeta:
         crs = d.get("crs") or {}
         return cls(
             stage=d["stage"],
@@ -212,7 +212,7 @@ def provenance_record(
         "stage": stage,
         "parameters": jsonable(parameters),
         "inputs": ins,
-        "time": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ"),
+        "time": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%S.%fZ"),
         "driftproc_version": __version__,
         "summary": jsonable(summary or {}),
     }
