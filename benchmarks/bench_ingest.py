@@ -97,6 +97,7 @@ def pynmea2_baseline(path: Path, fraction: float) -> dict:
     limit = int(size * fraction)
     rows = []
     t = time.perf_counter()
+    c = time.process_time()
     nbytes = 0
     with open(path, encoding="ascii", errors="replace") as f:
         for line in f:
@@ -120,8 +121,9 @@ def pynmea2_baseline(path: Path, fraction: float) -> dict:
     df = pd.DataFrame(rows)
     df = df.groupby("t", sort=False).first().reset_index()
     elapsed = time.perf_counter() - t
+    cpu = time.process_time() - c
     return {"seconds": elapsed, "bytes": nbytes, "epochs": len(df),
-            "extrapolated_s": elapsed * size / max(nbytes, 1)}
+            "extrapolated_s": elapsed * size / max(nbytes, 1), "extrapolated_cpu_s": cpu * size / max(nbytes, 1)}
 
 
 def main(argv=None):
@@ -156,7 +158,8 @@ def main(argv=None):
     note = "" if frac == 1.0 else f" (measured on {b['bytes'] / 1e6:.0f} MB, extrapolated)"
     print(f"pynmea2 line by line -> DataFrame: {base:.1f} s{note} -> {size_mb / base:.1f} MB/s")
     print(f"ratio pynmea2 / whole `driftproc ingest` (median): {base / whole.wall[0]:.1f}x (target >= 30x; "
-          f"range {base / whole.wall[2]:.1f}-{base / whole.wall[1]:.1f}x)")
+          f"range {base / whole.wall[2]:.1f}-{base / whole.wall[1]:.1f}x); of CPU times "
+          f"{b['extrapolated_cpu_s'] / whole.cpu[0]:.1f}x (pynmea2 CPU {b['extrapolated_cpu_s']:.1f} s)")
     print(f"after: {load()}")
     return 0
 

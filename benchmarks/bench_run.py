@@ -74,6 +74,7 @@ def baseline(path: Path, out: Path, max_lines: int | None) -> dict:
     from scipy import signal
 
     times = {}
+    c_start = time.process_time()
     t0 = time.perf_counter()
     rows = []
     pending = {}
@@ -172,6 +173,7 @@ def baseline(path: Path, out: Path, max_lines: int | None) -> dict:
     times["velocity"] = time.perf_counter() - t
     times["lines"] = min(n, max_lines) if max_lines else n
     times["rows"] = len(v)
+    times["cpu"] = time.process_time() - c_start
     return times
 
 
@@ -230,9 +232,10 @@ def main(argv=None) -> int:
         (tmp / "base").mkdir()
         lines = None if args.full_baseline else min(args.baseline_lines, total_lines)
         b = baseline(path, tmp / "base", lines)
-        base_measured = sum(v for k, v in b.items() if k not in ("lines", "rows"))
+        base_measured = sum(v for k, v in b.items() if k not in ("lines", "rows", "cpu"))
         scale = total_lines / b["lines"]
         base = base_measured * scale
+        base_cpu = b["cpu"] * scale
         if args.memory_scan:
             print("peak memory of `driftproc run` against the input:")
             memory_scan([int(x) for x in args.memory_scan.split(",")], tmp)
@@ -241,17 +244,21 @@ def main(argv=None) -> int:
     print(f"file: {path.name}: {args.epochs:,} epochs, {total_lines:,} lines, {os.path.getsize(path) / 1e6:.0f} MB")
     for k, s in res.items():
         print(f"driftproc -q run ({k}; {args.repeat} runs, median (min-max)): {s.text()}")
-    steps = ", ".join(f"{k} {v:.1f} s" for k, v in b.items() if k not in ("lines", "rows"))
+    steps = ", ".join(f"{k} {v:.1f} s" for k, v in b.items() if k not in ("lines", "rows", "cpu"))
     if scale > 1.0:
         print(f"baseline pynmea2 + pandas + scipy on {b['lines']:,} of {total_lines:,} lines: "
               f"{base_measured:.1f} s ({steps})")
-        print(f"baseline extrapolated to the whole file (x{scale:.2f}, linear in lines): {base:8.2f} s")
+        print(f"baseline extrapolated to the whole file (x{scale:.2f}, linear in lines): {base:8.2f} s "
+              f"(CPU {base_cpu:.1f} s)")
     else:
-        print(f"baseline pynmea2 + pandas + scipy, whole file: {base:8.2f} s ({steps})")
+        print(f"baseline pynmea2 + pandas + scipy, whole file: {base:8.2f} s, CPU {base_cpu:.1f} s ({steps})")
     fig, keep = res["figure"], res["figure, --keep-stages"]
     print(f"ratio baseline / driftproc run with the figure (medians): {base / fig.wall[0]:.1f}x (target >= 25x; "
           f"range {base / fig.wall[2]:.1f}-{base / fig.wall[1]:.1f}x); writing every stage file as the baseline "
           f"does (--keep-stages): {base / keep.wall[0]:.1f}x")
+    print(f"ratio of CPU times (less sensitive to the load; baseline CPU {base_cpu:.1f} s): with the figures "
+          f"{base_cpu / fig.cpu[0]:.1f}x, without {base_cpu / res['no figure'].cpu[0]:.1f}x, "
+          f"--keep-stages {base_cpu / keep.cpu[0]:.1f}x")
     print(f"after: {load()}")
     return 0
 
