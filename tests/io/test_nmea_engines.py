@@ -124,6 +124,29 @@ def test_auto_engine_threshold(monkeypatch):
         nmea.parse_nmea_bytes(b"", engine="cython")
 
 
+def test_plain_python_field_parsers_equal_the_loops():
+    """The CPython field parsers (int() of digit runs) equal the kernels' digit loops, bit for bit."""
+    rng = np.random.default_rng(5)
+    fields = [b"", b"0", b"-0", b"+1", b".", b"-", b"1.", b".5", b"545.4", b"12a", b"1.2.3", b"--1",
+              b"123456789012345.123456789012345", b"1234567890123456789.5", b"0.1234567890123456789"]
+    for _ in range(3000):
+        n_int, n_frac = int(rng.integers(0, 19)), int(rng.integers(0, 19))
+        digits = bytes(rng.integers(48, 58, n_int + n_frac, dtype=np.uint8).tolist())
+        sign = [b"", b"-", b"+"][int(rng.integers(0, 3))]
+        fields.append(sign + digits[:n_int] + (b"." + digits[n_int:] if rng.random() < 0.8 else b""))
+    for f in fields:
+        buf = b"x" + f + b"y"
+        got, ref = nmea._parse_num_py(buf, 1, 1 + len(f)), nmea._parse_num_loop(buf, 1, 1 + len(f))
+        assert np.array(got[0]).tobytes() == np.array(ref[0]).tobytes() and got[1] == ref[1], f
+        for hemi, is_lat in ((b"N", True), (b"S", True), (b"E", False), (b"W", False), (b"X", True)):
+            c = f.lstrip(b"+-")
+            buf = b"," + c + b"," + hemi + b","
+            a, b, ha = 1, 1 + len(c), 2 + len(c)
+            got = nmea._parse_coord_py(buf, a, b, ha, ha + 1, is_lat)
+            ref = nmea._parse_coord_loop(buf, a, b, ha, ha + 1, is_lat)
+            assert np.array(got[0]).tobytes() == np.array(ref[0]).tobytes() and got[1] == ref[1], (c, hemi)
+
+
 def test_xor_fold_is_the_byte_xor():
     """The plain-Python body scan's checksum fold equals the byte-wise XOR for all lengths."""
     rng = np.random.default_rng(0)

@@ -97,8 +97,8 @@ def _hexval(c):
     return -1
 
 
-@_kernel()
-def _parse_num(buf, a, b):
+@_kernel(name="_parse_num")
+def _parse_num_loop(buf, a, b):
     """Decimal number in buf[a:b] -> (value, ok). Empty -> (nan, True)."""
     if a >= b:
         return np.nan, True
@@ -174,8 +174,8 @@ def _parse_tod(buf, a, b):
     return ((hh * 60 + mm) * 60 + ss) * NS_PER_S + frac, True
 
 
-@_kernel()
-def _parse_coord(buf, a, b, ha, hb, is_lat):
+@_kernel(name="_parse_coord")
+def _parse_coord_loop(buf, a, b, ha, hb, is_lat):
     """(d)ddmm.mmmm + hemisphere -> signed degrees; (nan, True) when empty."""
     if a >= b and ha >= hb:
         return np.nan, True
@@ -280,6 +280,76 @@ def _gns_code(mc):
 
 # preference among real fixes: GPS < DGPS < PPS < RTK float < RTK fixed
 _GNS_RANK = np.array([0, 1, 2, 3, 5, 4, 0, 0, 0], np.int8)
+
+# ---- plain-Python equivalents of the field parsers (bytes methods instead of digit loops)
+_NUM_RE = re.compile(rb"([+-]?)([0-9]*)(?:\.([0-9]*))?")
+_COORD_RE = re.compile(rb"([0-9]+)(?:\.([0-9]*))?")
+_POW10 = [1.0]
+for _k in range(40):
+    _POW10.append(_POW10[-1] * 10.0)  # the same products as the loops' `scale *= 10.0`
+
+
+def _parse_num_py(buf, a, b):
+    """:func:`_parse_num_loop` for plain Python: digits converted by int() (exact below 16 digits)."""
+    if a >= b:
+        return np.nan, True
+    m = _NUM_RE.fullmatch(buf, a, b)
+    if m is None:
+        return np.nan, False
+    sgn, ips, fps = m.groups()
+    fps = fps or b""
+    if len(ips) > 15 or len(fps) > 15:
+        return _parse_num_loop(buf, a, b)
+    if not ips and not fps:
+        return np.nan, False
+    v = (float(int(ips)) if ips else 0.0) + (float(int(fps)) if fps else 0.0) / _POW10[len(fps)]
+    return (-v if sgn == b"-" else v), True
+
+
+def _parse_coord_py(buf, a, b, ha, hb, is_lat):
+    """:func:`_parse_coord_loop` for plain Python (same arithmetic, digits converted by int())."""
+    if a >= b and ha >= hb:
+        return np.nan, True
+    if a >= b or hb - ha != 1:
+        return np.nan, False
+    m = _COORD_RE.fullmatch(buf, a, b)
+    if m is None:
+        return np.nan, False
+    ips, frs = m.groups()
+    frs = frs or b""
+    if len(ips) > 18 or len(frs) > 15:
+        return _parse_coord_loop(buf, a, b, ha, hb, is_lat)
+    ip = int(ips)
+    fr = float(int(frs)) if frs else 0.0
+    deg = ip // 100
+    mins = (ip % 100) + fr / _POW10[len(frs)]
+    if mins >= 60.0:
+        return np.nan, False
+    v = deg + mins / 60.0
+    h = buf[ha]
+    if is_lat:
+        if h == 78:  # N
+            pass
+        elif h == 83:  # S
+            v = -v
+        else:
+            return np.nan, False
+        if v > 90.0 or v < -90.0:
+            return np.nan, False
+    else:
+        if h == 69:  # E
+            pass
+        elif h == 87:  # W
+            v = -v
+        else:
+            return np.nan, False
+        if v > 180.0 or v < -180.0:
+            return np.nan, False
+    return v, True
+
+
+_parse_num = _parse_num_py
+_parse_coord = _parse_coord_py
 
 
 @_kernel(inline="always", name="_body")
