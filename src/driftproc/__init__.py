@@ -27,6 +27,9 @@ _LAZY = {
     "process": "driftproc.stages.chain",
     "read_stage": "driftproc.io.stagefile",
     "write_stage": "driftproc.io.stagefile",
+    "grid_from_velocity": "driftproc.analysis.grid",
+    "dispersion_from_velocity": "driftproc.analysis.dispersion",
+    "exits_from_velocity": "driftproc.analysis.exits",
 }
 
 __all__ = ["__version__", *_LAZY]

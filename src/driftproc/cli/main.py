@@ -29,6 +29,9 @@ COMMANDS = {
     "simulate": "driftproc.cli.simulate:simulate",
     "batch": "driftproc.cli.batch:batch",
     "synth": "driftproc.cli.synth:synth",
+    "grid": "driftproc.cli.analysis:grid",
+    "dispersion": "driftproc.cli.analysis:dispersion",
+    "exits": "driftproc.cli.analysis:exits",
 }
 
 HELP = {
@@ -44,6 +47,9 @@ HELP = {
     "simulate": "Drifter-response simulator (paper section 3).",
     "batch": "Every deployment folder through the chain, on Dask.",
     "synth": "Generate synthetic drifter logs (sample data, benchmarks).",
+    "grid": "Binned Eulerian mean velocity (CF NetCDF, JSON, figure).",
+    "dispersion": "Absolute and pair dispersion, K, T_L, FSLE, GPS-noise floor.",
+    "exits": "Surfzone exits: events, exit rate per hour, retention curve.",
 }
 
 
