@@ -189,6 +189,7 @@ def noise_floor_from_report(report: dict, *, components=("easting", "northing"),
         G2 = np.ones_like(f)
     D2 = (np.sin(2 * np.pi * f * dt_s) / dt_s) ** 2
     seg_s = float((report.get("welch") or {}).get("segment_s") or 1.0 / max(f[1] - f[0], 1e-12))
+    dof = float((report.get("welch") or {}).get("dof") or 0.0)
     tau_lf = seg_s / (2 * np.pi)
     lags = np.arange(int(n_lags)) * dt_s
     # rotation of the two axes' spectra into the analysis frame (independent axes)
@@ -213,7 +214,17 @@ def noise_floor_from_report(report: dict, *, components=("easting", "northing"),
         cov_pos[comp] = cos @ (Sc * G2 * w) + r_lf * np.exp(-lags / tau_lf)
         cov_vel[comp] = cos @ (Sc * G2 * D2 * w)
         var_pos[comp] = float(cov_pos[comp][0])
+        # relative standard error of the band integrals from the Welch degrees of freedom per frequency:
+        # a weighted sum of chi2(dof) estimates has dof_eff = dof (sum a)^2 / sum a^2
+        rel = {}
+        for key, a_k in (("velocity", Sc * G2 * D2 * w), ("position", Sc * G2 * w)):
+            if dof and np.sum(a_k**2) > 0:
+                rel[key] = float(np.sqrt(2.0 / (dof * np.sum(a_k) ** 2 / np.sum(a_k**2))))
+            else:
+                rel[key] = 0.0
         info[comp] = {"position_noise_std_m": float(np.sqrt(var_pos[comp])),
+                      "velocity_noise_variance_rel_se": rel["velocity"],
+                      "position_noise_variance_rel_se": rel["position"],
                       "velocity_noise_std_m_s": float(np.sqrt(max(cov_vel[comp][0], 0.0))),
                       "unresolved_low_frequency_variance_m2": r_lf}
     info["pair_separation_noise_rms_m"] = float(np.sqrt(2.0 * sum(var_pos.values())))
@@ -413,11 +424,20 @@ def _absolute(tr, noise, *, n_boot, confidence, min_drifters, min_fraction, rng,
         s0b = W @ fin.astype(float)
         s1b = W @ Xf
         s2b = W @ (Xf * Xf)
-        d2b = _d2_from_sums(s0b, s1b, s2b) - (noise.d2_term(comp, L)[None, :] if noise is not None else 0.0)
+        # the noise floor is itself an estimate: each resample draws its own (relative SE from the
+        # report's Welch degrees of freedom), so the intervals carry the floor's uncertainty too
+        if noise is not None:
+            ci_info = noise.info[comp]
+            fd = 1.0 + ci_info["position_noise_variance_rel_se"] * rng.standard_normal(W.shape[0])
+            fv = 1.0 + ci_info["velocity_noise_variance_rel_se"] * rng.standard_normal(W.shape[0])
+            d2b = _d2_from_sums(s0b, s1b, s2b) - fd[:, None] * noise.d2_term(comp, L)[None, :]
+        else:
+            fv = np.zeros(W.shape[0])
+            d2b = _d2_from_sums(s0b, s1b, s2b)
         # the resamples' autocorrelations are needed only out to about twice the full ensemble's window
         Lac = L if not np.isfinite(s0) else min(L, 2 * int(s0 / dt) + 2)
         with np.errstate(invalid="ignore", divide="ignore"):
-            Cb = (W @ c_i[:, :Lac]) / (W @ n_i[:, :Lac]) - cv[None, :Lac]
+            Cb = (W @ c_i[:, :Lac]) / (W @ n_i[:, :Lac]) - fv[:, None] * cv[None, :Lac]
             Rb = Cb / Cb[:, :1]
         TLb, _ = _t_l(Rb, dt)
         ci = lambda x: [float(np.nanquantile(x, alpha)), float(np.nanquantile(x, 1 - alpha))] \
@@ -449,7 +469,8 @@ def _absolute(tr, noise, *, n_boot, confidence, min_drifters, min_fraction, rng,
         })
         if noise is not None:
             entry["D2_raw_m2"] = d2_raw[th]
-            entry["autocorr_raw"] = (C / C[0])[tha]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                entry["autocorr_raw"] = (C / C[0])[tha]
             entry["noise_dominated"] = nd_flag[th]
             fl = np.flatnonzero(nd_flag[:lim])
             entry["noise_dominated_below_s"] = float((fl.max() + 1) * dt) if fl.size else 0.0

@@ -126,6 +126,9 @@ def read_edge_line(path, *, local_frame: dict | None, crs_epsg: int | None) -> n
     cols = {c.strip().lower(): c for c in tab.columns}
     fp = local_frame or {}
     need = ("origin_easting", "origin_northing", "shore_normal_deg")
+    if not ({"x", "y"} <= set(cols) or {"easting", "northing"} <= set(cols) or {"lon", "lat"} <= set(cols)):
+        raise ValueError(f"{path}: the edge line needs columns x,y or easting,northing or lon,lat; "
+                         f"got {', '.join(map(str, tab.columns))}")
     if {"x", "y"} <= set(cols):
         x, y = tab[cols["x"]].to_numpy(float), tab[cols["y"]].to_numpy(float)
     else:
@@ -133,16 +136,13 @@ def read_edge_line(path, *, local_frame: dict | None, crs_epsg: int | None) -> n
             raise ValueError(f"{path}: an edge line in map coordinates needs the file's local shore frame")
         if {"easting", "northing"} <= set(cols):
             e, n = tab[cols["easting"]].to_numpy(float), tab[cols["northing"]].to_numpy(float)
-        elif {"lon", "lat"} <= set(cols):
+        else:
             if crs_epsg is None:
                 raise ValueError(f"{path}: lon/lat edge points need the stage file's CRS")
             import pyproj
 
             tr = pyproj.Transformer.from_crs(4326, int(crs_epsg), always_xy=True)
             e, n = tr.transform(tab[cols["lon"]].to_numpy(float), tab[cols["lat"]].to_numpy(float))
-        else:
-            raise ValueError(f"{path}: the edge line needs columns x,y or easting,northing or lon,lat; "
-                             f"got {', '.join(map(str, tab.columns))}")
         x, y = to_local(e, n, origin_e=fp["origin_easting"], origin_n=fp["origin_northing"],
                         shore_normal_deg=fp["shore_normal_deg"])
     x, y = np.asarray(x, float), np.asarray(y, float)

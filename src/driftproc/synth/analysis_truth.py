@@ -24,6 +24,7 @@ gives a receiver at rest with the same error, for ``analyse_stationary``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +36,7 @@ from driftproc.synth.frame import CITY_BEACH, ShoreFrame
 from driftproc.synth.gps_error import GpsErrorModel, gauss_markov, gps_error
 
 __all__ = ["TruthTracks", "ou_velocity", "rip_cell_tracks", "ou_tracks", "exit_tracks", "stationary_track",
-           "frame_meta"]
+           "frame_meta", "stationary_noise_report"]
 
 _T0 = pd.Timestamp("2026-03-01T08:00:00Z")
 
@@ -217,3 +218,16 @@ def stationary_track(duration_s: int = 7200, *, gps: GpsErrorModel = GpsErrorMod
         "drifter": receiver, "time": _T0 + pd.to_timedelta(np.arange(n), unit="s"),
         "easting": float(e0) + err["easting"][:, 0], "northing": float(n0) + err["northing"][:, 0],
         "rejected": False, "flag": np.zeros(n, np.uint32)})
+
+
+@functools.lru_cache(maxsize=4)
+def _noise_report_cached(duration_s: int, seed: int, gps: GpsErrorModel) -> dict:
+    from driftproc.analysis.noise import analyse_stationary
+
+    rep = analyse_stationary(stationary_track(duration_s, gps=gps, seed=seed))
+    return {k: v for k, v in rep.items() if not k.startswith("_")}
+
+
+def stationary_noise_report(duration_s: int = 7200, *, seed: int = 1, gps: GpsErrorModel = GpsErrorModel()) -> dict:
+    """The ``driftproc noise`` report (as a dict) of :func:`stationary_track` (cached; do not modify it)."""
+    return _noise_report_cached(int(duration_s), int(seed), gps)
