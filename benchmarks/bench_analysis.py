@@ -72,7 +72,8 @@ def main(argv=None) -> int:
                 return 1
             best = min(best, dt)
         res[name] = round(best, 2)
-        print(f"{name:11s} {best:6.2f} s  ({a.drifters} drifters x {a.hours:g} h at 1 Hz, {vel.stat().st_size / 1e6:.1f} MB)")
+        print(f"{name:11s} {best:6.2f} s  ({a.drifters} drifters x {a.hours:g} h at 1 Hz, "
+              f"{vel.stat().st_size / 1e6:.1f} MB)")
     print(json.dumps({"rows": a.drifters * int(a.hours * 3600), "seconds": res}))
     return 0
 

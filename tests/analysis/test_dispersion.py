@@ -153,7 +153,7 @@ def test_fsle_and_pair_dispersion_of_exponential_separation():
     # first passages are resolved to one sample (1 s) of ln(sqrt 2)/lam = 35 s between scales
     np.testing.assert_allclose(np.asarray(f["lambda_per_s"])[good], lam, rtol=0.04)
     r0 = np.abs(x0[:, None] - x0[None, :])[np.triu_indices(x0.size, 1)]
-    for lab, c in res.relative["classes"].items():
+    for c in res.relative["classes"].values():
         lo, hi = c["r0_range_m"]
         sel = (r0 >= lo) & (r0 < hi)
         assert c["n_pairs"] == sel.sum()

@@ -14,8 +14,16 @@ The Lagrangian velocity autocovariance of the anomalies ``u'_i = u_i - <u>(tau)`
 is averaged over drifters and start times (FFT of each zero-filled record, divided by
 the count of pairs of finite samples at each lag), ``R(s) = C(s)/C(0)``, and::
 
-    T_L = integral_0^{s0} R(s) ds      (s0 = first zero crossing of R)
+    T_L = integral_0^{s_max} R(s) ds,    s_max = 5 s_e   (s_e: first lag with R <= 1/e)
 
+``t_l_method="efold"`` (default).  The usual alternative, integrating to the first
+zero crossing of ``R`` (``t_l_method="zero"``), stops on the noise of the tail: it
+keeps the positive excursions before the crossing and never the negative ones: on
+Ornstein-Uhlenbeck velocities (T_L = 60 s, 40 drifters x 1 h, 12 seeds) it gave
+T_L 7 % high on average and its 95 % interval held the truth 9 times in 12, against
++1.7 % and 11 in 12 for the fixed window.  That window has no stopping rule and loses only
+``e^{-5}`` (0.7 %) of an exponential ``R``, while it still includes a negative lobe
+(e.g. of a rip circulation) that lies within it.
 The asymptotic diffusivity ``K`` is the least-squares slope of ``D^2/2`` over
 ``[3 T_L, tau_b]``, where ``tau_b`` is the largest lag still holding
 ``min_fraction`` (0.8) of the drifters; for an Ornstein-Uhlenbeck velocity
@@ -308,9 +316,9 @@ def _t_l(R: np.ndarray, dt: float, method: str = "efold"):
         has = below.any(axis=1)
         se = np.where(has, below.argmax(axis=1), 0)
         smax = 5 * se
-        ok = has & (smax < R.shape[1])
+        ok = has & (smax < R.shape[1]) & np.isfinite(R[:, 0])
         idx = np.arange(R.shape[1])[None, :]
-        Rz = np.where(idx <= smax[:, None], np.nan_to_num(R), 0.0)
+        Rz = np.where((idx <= smax[:, None]) & np.isfinite(R), R, 0.0)
         rows = np.arange(R.shape[0])
         integ = dt * (Rz.sum(axis=1) - 0.5 * Rz[:, 0] - 0.5 * Rz[rows, np.minimum(smax, R.shape[1] - 1)])
         return np.where(ok, integ, np.nan), np.where(ok, smax * dt, np.nan)
@@ -351,7 +359,7 @@ def _warn(warnings, code, message):
     log.warning("%s", message)
 
 
-def _absolute(tr, noise, *, n_boot, confidence, min_drifters, min_fraction, rng, warnings):
+def _absolute(tr, noise, *, n_boot, confidence, min_drifters, min_fraction, rng, warnings, t_l_method):
     (P1, P2), present = _lag_arrays(tr, [tr.X, tr.Y], tr.pos_ok)
     # velocities only where usable (not surfing, finite)
     (Uo1, Uo2), _ = _lag_arrays(tr, [tr.U, tr.V], tr.ok)
@@ -400,8 +408,8 @@ def _absolute(tr, noise, *, n_boot, confidence, min_drifters, min_fraction, rng,
             cv = np.zeros(L)
         Cc = C - cv
         with np.errstate(invalid="ignore", divide="ignore"):
-            R = Cc / Cc[0]
-        TL, s0 = _t_l(R, dt)
+            R = Cc / Cc[0] if Cc[0] > 0 else np.full(L, np.nan)
+        TL, s0 = _t_l(R, dt, t_l_method)
         TL, s0 = float(TL[0]), float(s0[0])
         Kl = 0.5 * np.gradient(d2, dt) if L >= 2 else np.full(L, np.nan)
         # fit window
@@ -409,8 +417,12 @@ def _absolute(tr, noise, *, n_boot, confidence, min_drifters, min_fraction, rng,
         b = int(np.flatnonzero(ok_n).max()) if ok_n.any() else 0
         K = float("nan")
         fit = [float("nan"), float("nan")]
-        if not np.isfinite(TL):
-            entry["reason"] = "the velocity autocorrelation never crosses zero within the records; no T_L"
+        if not Cc[0] > 0:
+            entry["reason"] = ("the GPS-noise floor is at or above the measured velocity variance "
+                               f"({C[0]:.3g} m^2/s^2); no T_L")
+        elif not np.isfinite(TL):
+            entry["reason"] = ("the velocity autocorrelation does not decay below 1/e (or its 5 e-folding window "
+                               "is longer than the records); no T_L")
         else:
             a = int(np.ceil(3.0 * TL / dt))
             if b - a < 10:
@@ -438,8 +450,8 @@ def _absolute(tr, noise, *, n_boot, confidence, min_drifters, min_fraction, rng,
         Lac = L if not np.isfinite(s0) else min(L, 2 * int(s0 / dt) + 2)
         with np.errstate(invalid="ignore", divide="ignore"):
             Cb = (W @ c_i[:, :Lac]) / (W @ n_i[:, :Lac]) - fv[:, None] * cv[None, :Lac]
-            Rb = Cb / Cb[:, :1]
-        TLb, _ = _t_l(Rb, dt)
+            Rb = np.where(Cb[:, :1] > 0, Cb / Cb[:, :1], np.nan)
+        TLb, _ = _t_l(Rb, dt, t_l_method)
         ci = lambda x: [float(np.nanquantile(x, alpha)), float(np.nanquantile(x, 1 - alpha))] \
             if np.isfinite(x).sum() >= 10 else [float("nan"), float("nan")]  # noqa: E731
         if np.isfinite(TL):
@@ -458,7 +470,7 @@ def _absolute(tr, noise, *, n_boot, confidence, min_drifters, min_fraction, rng,
             "sigma2_m2_s2": float(Cc[0]),
             "K_taylor": float(Cc[0] * TL) if np.isfinite(TL) else float("nan"),
             "fit_window_s": fit,
-            "zero_crossing_s": s0,
+            "t_l_window_s": s0,
             "n_drifters": nd_total,
             "lag_s": lags[th],
             "D2_m2": d2[th],
@@ -488,7 +500,7 @@ def _relative(tr, noise, *, classes_m, alpha_fsle, delta0_m, min_pairs, chunk, w
     A = np.full((nd, T, 2), np.nan)
     A[tr.code[use], k[use], 0] = tr.X[use]
     A[tr.code[use], k[use], 1] = tr.Y[use]
-    I, J = np.triu_indices(nd, 1)
+    ii_all, jj_all = np.triu_indices(nd, 1)
     chunk = max(1, min(int(chunk), 4_000_000 // max(T, 1)))
     edges = np.asarray(classes_m, dtype=float)
     ncls = edges.size - 1
@@ -508,8 +520,8 @@ def _relative(tr, noise, *, classes_m, alpha_fsle, delta0_m, min_pairs, chunk, w
     npairs = np.zeros(ncls, np.int64)
     sumdt = np.zeros((ncls + 1, nD - 1))
     cntdt = np.zeros((ncls + 1, nD - 1))
-    for c0 in range(0, I.size, chunk):  # chunks of pairs; vectorised over pairs and lags inside
-        ii, jj = I[c0:c0 + chunk], J[c0:c0 + chunk]
+    for c0 in range(0, ii_all.size, chunk):  # chunks of pairs; vectorised over pairs and lags inside
+        ii, jj = ii_all[c0:c0 + chunk], jj_all[c0:c0 + chunk]
         d = A[ii] - A[jj]  # (p, T, 2)
         sq = d[..., 0] ** 2 + d[..., 1] ** 2
         fin = np.isfinite(sq)
@@ -619,6 +631,7 @@ def dispersion_from_velocity(
     seed: int = 0,
     pair_chunk: int = 64,
     drop_edge: bool = True,
+    t_l_method: str = "efold",
 ) -> DispersionResult:
     """Absolute and relative dispersion, diffusivity, T_L and FSLE of a velocity table.
 
@@ -654,6 +667,8 @@ def dispersion_from_velocity(
     drop_edge : bool
         Leave out samples flagged ``edge`` (default): drifters are released at their first
         sample past the filter's settling time.
+    t_l_method : {"efold", "zero"}
+        Integral of R over five e-folding lags (default) or to its first zero crossing.
 
     Returns
     -------
@@ -683,6 +698,8 @@ def dispersion_from_velocity(
         raise ValueError(f"separation classes must be >= 2 increasing finite edges >= 0 (m), got {list(edges)}")
     if not fsle_alpha > 1 or not fsle_delta0_m > 0:
         raise ValueError(f"fsle_alpha must be > 1 and fsle_delta0_m > 0, got {fsle_alpha!r}, {fsle_delta0_m!r}")
+    if t_l_method not in ("efold", "zero"):
+        raise ValueError(f"t_l_method must be 'efold' or 'zero', got {t_l_method!r}")
     if int(n_boot) < 10:
         raise ValueError(f"n_boot must be >= 10, got {n_boot!r}")
     if min(int(min_drifters), int(min_pairs)) < 2:
@@ -703,13 +720,15 @@ def dispersion_from_velocity(
                                         n_lags=int(min(max(tr.t.max() / tr.dt_s + 1, 2), 8192)))
     rng = np.random.default_rng(seed)
     absolute = _absolute(tr, noise, n_boot=int(n_boot), confidence=confidence,
-                         min_drifters=int(min_drifters), min_fraction=min_fraction, rng=rng, warnings=warnings)
+                         min_drifters=int(min_drifters), min_fraction=min_fraction, rng=rng, warnings=warnings,
+                         t_l_method=t_l_method)
     relative = _relative(tr, noise, classes_m=edges, alpha_fsle=float(fsle_alpha), delta0_m=float(fsle_delta0_m),
                          min_pairs=int(min_pairs), chunk=int(pair_chunk), warnings=warnings)
     params = {"frame": tr.frame, "separation_classes_m": edges.tolist(), "fsle_alpha": fsle_alpha,
               "fsle_delta0_m": fsle_delta0_m, "n_boot": int(n_boot), "confidence": confidence,
               "min_drifters": int(min_drifters), "min_pairs": int(min_pairs), "min_fraction": min_fraction,
-              "seed": seed, "drop_edge": drop_edge, "filter_cutoff_hz": filter_cutoff_hz, "filter_order": filter_order,
+              "seed": seed, "drop_edge": drop_edge, "t_l_method": t_l_method,
+              "filter_cutoff_hz": filter_cutoff_hz, "filter_order": filter_order,
               "noise_corrected": noise is not None}
     summary = {"n_drifters": len(tr.names), "sampling_interval_s": tr.dt_s, "n_pairs": relative["n_pairs"]}
     return DispersionResult(frame=tr.frame, components=tr.components, absolute=absolute, relative=relative,

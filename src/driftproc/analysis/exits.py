@@ -121,8 +121,8 @@ def read_edge_line(path, *, local_frame: dict | None, crs_epsg: int | None) -> n
 
     try:
         tab = pd.read_csv(path)
-    except (OSError, ValueError) as e:
-        raise ValueError(f"{path}: cannot read the edge line: {e}") from None
+    except (OSError, ValueError) as err:
+        raise ValueError(f"{path}: cannot read the edge line: {err}") from None
     cols = {c.strip().lower(): c for c in tab.columns}
     fp = local_frame or {}
     need = ("origin_easting", "origin_northing", "shore_normal_deg")
@@ -244,7 +244,7 @@ def exits_from_velocity(
     if edge_line is not None:
         xe = np.interp(Y, edge_line[:, 1], edge_line[:, 0])
     else:
-        xe = np.full(X.shape, -float(edge_m))
+        xe = np.full(X.shape, -float(edge_m))  # type: ignore[arg-type]
     inside = X > xe
     n = X.size
     newd = np.ones(n, bool)
@@ -304,7 +304,9 @@ def exits_from_velocity(
     else:
         tk, S, lo, hi = kaplan_meier(stay_s, ended_by_exit, confidence=confidence)
         ret = {"time_s": tk, "retained": S, "low": lo, "high": hi}
-    med = (lambda c: float(np.nanmedian(events[c])) if len(events) else float("nan"))
+    def med(c):
+        return float(np.nanmedian(events[c])) if len(events) else float("nan")
+
     summary = {
         "n_drifters": int(np.unique(code).size),
         "n_drifters_inside": int(np.unique(code[s_start]).size) if s_start.size else 0,

@@ -52,7 +52,7 @@ def _report(command, input_path, meta, params, summary, body):
     rec = provenance_record(command, params, inputs=[input_path], summary=summary)
     out = {
         "report": f"driftproc {command}",
-        "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "created": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "input": str(input_path),
         "crs_epsg": meta.crs_epsg,
         "local_frame": meta.frame,

@@ -39,6 +39,8 @@ __all__ = ["TruthTracks", "ou_velocity", "rip_cell_tracks", "ou_tracks", "exit_t
            "frame_meta", "stationary_noise_report"]
 
 _T0 = pd.Timestamp("2026-03-01T08:00:00Z")
+#: the paper's stationary-test GPS error (1.24 m E, 1.98 m N, Gauss-Markov 90 s, 10 % white)
+PAPER_GPS = GpsErrorModel()
 
 
 @dataclass
@@ -87,7 +89,7 @@ def _table(frame: ShoreFrame, x: np.ndarray, y: np.ndarray, t_s: np.ndarray, gps
 
 def rip_cell_tracks(n_drifters: int = 24, duration_s: int = 3600, *, seed: int = 0,
                     field: RipCurrentField | None = None, frame: ShoreFrame = CITY_BEACH,
-                    gps: GpsErrorModel | None = GpsErrorModel(), sigma_m_s: float = 0.05,
+                    gps: GpsErrorModel | None = PAPER_GPS, sigma_m_s: float = 0.05,
                     t_l_s: float = 20.0, release_x_m=(-120.0, -30.0), release_y_m=(-150.0, 150.0),
                     wall_x_m: float = -20.0) -> TruthTracks:
     """Drifters in a steady rip cell (RK4 at 1 s) with a weak OU velocity and GPS error.
@@ -105,8 +107,8 @@ def rip_cell_tracks(n_drifters: int = 24, duration_s: int = 3600, *, seed: int =
     n = int(duration_s)
     x = np.empty((n, n_drifters))
     y = np.empty((n, n_drifters))
-    x[0] = rng.uniform(*release_x_m, n_drifters)
-    y[0] = rng.uniform(*release_y_m, n_drifters)
+    x[0] = rng.uniform(release_x_m[0], release_x_m[1], n_drifters)
+    y[0] = rng.uniform(release_y_m[0], release_y_m[1], n_drifters)
     up = ou_velocity(rng, n, n_drifters, sigma_m_s=sigma_m_s, t_l_s=t_l_s)
     vp = ou_velocity(rng, n, n_drifters, sigma_m_s=sigma_m_s, t_l_s=t_l_s)
     h = 1.0
@@ -157,7 +159,7 @@ def ou_tracks(n_drifters: int = 40, duration_s: int = 3600, *, sigma_m_s: float 
 
 def exit_tracks(n_drifters: int = 60, *, rate_per_h: float = 0.18, edge_m: float = 100.0,
                 record_h=(1.0, 4.0), seed: int = 0, frame: ShoreFrame = CITY_BEACH,
-                gps: GpsErrorModel | None = GpsErrorModel(), exit_speed_m_s: float = 0.4,
+                gps: GpsErrorModel | None = PAPER_GPS, exit_speed_m_s: float = 0.4,
                 after_exit_s: int = 300) -> TruthTracks:
     """Drifters that leave the surfzone (x < -edge_m) after an exponential time, or are censored.
 
@@ -207,7 +209,7 @@ def exit_tracks(n_drifters: int = 60, *, rate_per_h: float = 0.18, edge_m: float
         "n_exits": int(exits.sum()), "drifter_hours": inside_h})
 
 
-def stationary_track(duration_s: int = 7200, *, gps: GpsErrorModel = GpsErrorModel(), seed: int = 1,
+def stationary_track(duration_s: int = 7200, *, gps: GpsErrorModel = PAPER_GPS, seed: int = 1,
                      frame: ShoreFrame = CITY_BEACH, receiver: str = "S1") -> pd.DataFrame:
     """An ingest-like table of a receiver at rest 40 m onshore, with GPS error (for ``analyse_stationary``)."""
     rng = np.random.default_rng(seed)
@@ -228,6 +230,6 @@ def _noise_report_cached(duration_s: int, seed: int, gps: GpsErrorModel) -> dict
     return {k: v for k, v in rep.items() if not k.startswith("_")}
 
 
-def stationary_noise_report(duration_s: int = 7200, *, seed: int = 1, gps: GpsErrorModel = GpsErrorModel()) -> dict:
+def stationary_noise_report(duration_s: int = 7200, *, seed: int = 1, gps: GpsErrorModel = PAPER_GPS) -> dict:
     """The ``driftproc noise`` report (as a dict) of :func:`stationary_track` (cached; do not modify it)."""
     return _noise_report_cached(int(duration_s), int(seed), gps)
