@@ -7,7 +7,9 @@ writing), best of ``--repeat``::
 
     PYTHONPATH=src python benchmarks/bench_analysis.py [--workdir DIR] [--repeat 3]
 
-Prints one line per command and a JSON summary.  The issue's target: each under 10 s.
+Prints one line per command (best wall-clock and CPU time, user + system, of the child
+process; the CPU time is what the machine's load does not inflate) and a JSON summary.
+The issue's target: each under 10 s.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -34,7 +37,7 @@ def make_input(work: Path, n_drifters: int, duration_s: int) -> tuple[Path, Path
     if not vel.exists():
         tt = rip_cell_tracks(n_drifters=n_drifters, duration_s=duration_s, seed=7)
         out = process(tt.track, meta=tt.meta)
-        write_stage(out["velocity"], vel, meta=out["meta"]["velocity"], overwrite=True)
+        write_stage(out["velocity"], vel, meta=out.meta["velocity"], overwrite=True)
     if not noise.exists():
         rep = analyse_stationary(stationary_track(7200))
         noise.write_text(json.dumps(jsonable({k: v for k, v in rep.items() if not k.startswith("_")})))
@@ -60,20 +63,23 @@ def main(argv=None) -> int:
     env = dict(os.environ)
     res = {}
     for name, args in cmds.items():
-        best = float("inf")
+        best, best_cpu = float("inf"), float("inf")
         for _ in range(a.repeat):
             out = work / f"out_{name}"
             shutil.rmtree(out, ignore_errors=True)
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             t0 = time.perf_counter()
             p = subprocess.run([*exe, *args, "-o", str(out)], env=env, capture_output=True, text=True)
             dt = time.perf_counter() - t0
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
             if p.returncode != 0:
                 print(p.stderr, file=sys.stderr)
                 return 1
             best = min(best, dt)
-        res[name] = round(best, 2)
-        print(f"{name:11s} {best:6.2f} s  ({a.drifters} drifters x {a.hours:g} h at 1 Hz, "
-              f"{vel.stat().st_size / 1e6:.1f} MB)")
+            best_cpu = min(best_cpu, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime))
+        res[name] = {"wall_s": round(best, 2), "cpu_s": round(best_cpu, 2)}
+        print(f"{name:11s} {best:6.2f} s wall, {best_cpu:6.2f} s CPU  ({a.drifters} drifters x {a.hours:g} h "
+              f"at 1 Hz, {vel.stat().st_size / 1e6:.1f} MB; load average {os.getloadavg()[0]:.1f})")
     print(json.dumps({"rows": a.drifters * int(a.hours * 3600), "seconds": res}))
     return 0
 

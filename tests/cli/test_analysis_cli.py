@@ -21,8 +21,8 @@ def files(tmp_path_factory):
     tt = exit_tracks(10, rate_per_h=3.0, edge_m=100.0, record_h=(0.3, 0.4), seed=2)
     out = process(tt.track, meta=tt.meta)
     vel, gaps, noise = d / "velocity.parquet", d / "gaps.parquet", d / "noise.json"
-    write_stage(out["velocity"], vel, meta=out["meta"]["velocity"])
-    write_stage(out["gaps"], gaps, meta=out["meta"]["gaps"])
+    write_stage(out["velocity"], vel, meta=out.meta["velocity"])
+    write_stage(out["gaps"], gaps, meta=out.meta["gaps"])
     noise.write_text(json.dumps(jsonable(stationary_noise_report(3600, seed=5))))
     return {"velocity": vel, "gaps": gaps, "noise": noise, "dir": d, "truth": tt.truth}
 

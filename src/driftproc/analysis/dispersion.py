@@ -209,8 +209,18 @@ def noise_floor_from_report(report: dict, *, components=("easting", "northing"),
         mix = {components[0]: (s2, c2), components[1]: (c2, s2)}
     else:
         mix = {components[0]: (1.0, 0.0), components[1]: (0.0, 1.0)}
-    cos = np.cos(2 * np.pi * np.outer(lags, f))  # (n_lags, n_f)
-    w = np.gradient(f)  # trapezoid-like weights on the (regular) frequency grid
+    w = np.gradient(f)  # trapezoid-like weights on the (regular) frequency grid of the report
+    # cosine transforms on a fine frequency grid (the report's S linearly interpolated): transforming on
+    # the Welch grid itself (df = 1 / T_seg) would make the covariances periodic in T_seg
+    M = max(4 * int(n_lags), 1 << 16)
+    ff = np.arange(M // 2 + 1) / (M * dt_s)
+    G2f = np.interp(ff, f, G2)
+    D2f = (np.sin(2 * np.pi * ff * dt_s) / dt_s) ** 2
+
+    def _cov(spec_fine):
+        # C(k dt) = int_0^{f_N} S cos(2 pi f k dt) df (trapezoid) = irfft(S)[k] / (2 dt)
+        return np.fft.irfft(spec_fine, M)[: int(n_lags)] / (2.0 * dt_s)
+
     cov_pos, cov_vel, var_pos = {}, {}, {}
     info: dict[str, Any] = {"cutoff_hz": cutoff_hz, "order": order if cutoff_hz is not None else None,
                             "dt_s": dt_s, "low_frequency_tau_s": tau_lf}
@@ -219,8 +229,9 @@ def noise_floor_from_report(report: dict, *, components=("easting", "northing"),
         var_tot = a * std["easting"] ** 2 + bb * std["northing"] ** 2
         resolved = float(np.sum(Sc * w))
         r_lf = max(0.0, var_tot - resolved)
-        cov_pos[comp] = cos @ (Sc * G2 * w) + r_lf * np.exp(-lags / tau_lf)
-        cov_vel[comp] = cos @ (Sc * G2 * D2 * w)
+        Sf = np.interp(ff, f, Sc, right=0.0)
+        cov_pos[comp] = _cov(Sf * G2f) + r_lf * np.exp(-lags / tau_lf)
+        cov_vel[comp] = _cov(Sf * G2f * D2f)
         var_pos[comp] = float(cov_pos[comp][0])
         # relative standard error of the band integrals from the Welch degrees of freedom per frequency:
         # a weighted sum of chi2(dof) estimates has dof_eff = dof (sum a)^2 / sum a^2
@@ -417,6 +428,10 @@ def _absolute(tr, noise, *, n_boot, confidence, min_drifters, min_fraction, rng,
         b = int(np.flatnonzero(ok_n).max()) if ok_n.any() else 0
         K = float("nan")
         fit = [float("nan"), float("nan")]
+        if np.isfinite(TL) and TL <= 0:
+            entry["reason"] = (f"the integral of the velocity autocorrelation over {s0:.0f} s is not positive "
+                               "(trapped or oscillating motion, e.g. a closed rip circulation); no T_L")
+            TL = float("nan")
         if not Cc[0] > 0:
             entry["reason"] = ("the GPS-noise floor is at or above the measured velocity variance "
                                f"({C[0]:.3g} m^2/s^2); no T_L")
@@ -530,10 +545,13 @@ def _relative(tr, noise, *, classes_m, alpha_fsle, delta0_m, min_pairs, chunk, w
             continue
         sq, fin = sq[has], fin[has]
         o = fin.argmax(axis=1)  # first common time of the pair
-        lagidx = o[:, None] + np.arange(T)[None, :]
-        valid = lagidx < T
-        sep2 = np.take_along_axis(sq, np.minimum(lagidx, T - 1), axis=1)
-        sep2[~valid] = np.nan
+        if o.any():  # shift each pair to its own origin (pairs released together need no gather)
+            lagidx = o[:, None] + np.arange(T)[None, :]
+            valid = lagidx < T
+            sep2 = np.take_along_axis(sq, np.minimum(lagidx, T - 1), axis=1)
+            sep2[~valid] = np.nan
+        else:
+            sep2 = sq
         r0 = np.sqrt(sep2[:, 0])
         cls = np.searchsorted(edges, r0, side="right") - 1
         inc = (cls >= 0) & (cls < ncls)

@@ -115,8 +115,9 @@ def plot_dispersion(d: dict, path: str | os.PathLike) -> Path:
     axs[2].axhline(0, color="k", lw=0.5)
     for a in axs:
         a.legend(fontsize=7)
+        a.minorticks_off()  # log-axis minor ticks cost most of the drawing time
     fig.suptitle("Absolute dispersion about the ensemble mean (band: bootstrap interval of K)", fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.13, top=0.9, wspace=0.28)
     return _save(fig, path)
 
 
@@ -143,8 +144,9 @@ def plot_relative(d: dict, path: str | os.PathLike) -> Path:
     axs[1].set_ylabel("FSLE lambda (1/s)")
     for a in axs:
         a.legend(fontsize=7)
+        a.minorticks_off()
     fig.suptitle("Relative (pair) dispersion", fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.13, top=0.9, wspace=0.25)
     return _save(fig, path)
 
 
@@ -179,5 +181,5 @@ def plot_exits(d: dict, path: str | os.PathLike, *, tracks=None, edge=None, max_
     axs[1].set_ylabel("x, cross-shore (m)")
     axs[1].legend(fontsize=8)
     fig.suptitle(f"Surfzone exits: {d['n_exits']} in {d['drifter_hours']:.1f} drifter-hours", fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.12, top=0.9, wspace=0.22)
     return _save(fig, path)
