@@ -39,8 +39,8 @@ For every pair of drifters from the first time both have a fix, separation
 ``r(tau)``; pairs are grouped by initial separation ``|r(0)|`` in classes; per
 class ``D^2_rel(tau) = <|r(tau)|^2>`` (m^2, both components) and
 ``K_rel(tau) = 1/4 dD^2_rel/dtau`` (the per-component relative diffusivity,
-LaCasce 2008 eq. 5).  The finite-scale Lyapunov exponent (Aurell et al. 1997;
-LaCasce 2008 eq. 10)::
+LaCasce 2008).  The finite-scale Lyapunov exponent (Aurell et al. 1997;
+LaCasce 2008)::
 
     lambda(delta) = ln(alpha) / <T(alpha delta) - T(delta)>          (1/s)
 
@@ -76,7 +76,7 @@ curve); lags where the noise term is at least half the measured value, and FSLE
 scales ``delta`` below twice the rms noise separation ``sqrt(2 (C_ex(0) + C_ey(0)))``,
 are flagged ``noise_dominated``.  Nearby receivers share part of their error,
 so the separation term is an upper bound (Geiman et al. 2011, JGR 116 C04006;
-Haza et al. 2014, JTECH 31:2446).
+Haza et al. 2014, JTECH 31).
 """
 
 from __future__ import annotations

@@ -58,13 +58,14 @@ def poisson_rate_ci(n: int, exposure: float, confidence: float = 0.95) -> tuple[
     >>> round(lo, 4), round(hi, 4)
     (0.048, 0.1839)
     """
-    from scipy.stats import chi2
+    # chi2.ppf(q, 2k) / 2 = gammaincinv(k, q); scipy.special, since importing scipy.stats costs ~1 s
+    from scipy.special import gammaincinv
 
     a = 1.0 - confidence
     if not exposure > 0:
         return float("nan"), float("nan")
-    lo = 0.0 if n == 0 else chi2.ppf(a / 2, 2 * n) / 2.0
-    hi = chi2.ppf(1 - a / 2, 2 * n + 2) / 2.0
+    lo = 0.0 if n == 0 else float(gammaincinv(n, a / 2))
+    hi = float(gammaincinv(n + 1, 1 - a / 2))
     return float(lo / exposure), float(hi / exposure)
 
 
@@ -89,7 +90,7 @@ def kaplan_meier(durations, events, *, confidence: float = 0.95):
     >>> t.tolist(), S.round(3).tolist()
     ([0.0, 1.0, 3.0, 4.0], [1.0, 0.75, 0.375, 0.0])
     """
-    from scipy.stats import norm
+    from scipy.special import ndtri
 
     d = np.asarray(durations, dtype=float)
     e = np.asarray(events, dtype=bool)
@@ -99,7 +100,7 @@ def kaplan_meier(durations, events, *, confidence: float = 0.95):
     S = np.cumprod(1.0 - deaths / at_risk)
     with np.errstate(divide="ignore", invalid="ignore"):
         V = np.cumsum(deaths / (at_risk * (at_risk - deaths)))
-        z = norm.ppf(0.5 + confidence / 2)
+        z = ndtri(0.5 + confidence / 2)
         logS = np.log(S)
         w = z * np.sqrt(V) / logS
         lo = S ** np.exp(-w)

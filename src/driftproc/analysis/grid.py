@@ -18,7 +18,7 @@ With ``n_i`` windows in visit ``i`` and visit mean ``m_i`` (mean of its windows)
     SEM(U)^2 = N/(N-1) * sum_i n_i^2 (m_i - U)^2 / (sum_i n_i)^2
 
 (``N`` visits): the cluster-robust standard error of a ratio mean with the visits
-as independent units (Cochran 1977, Sampling Techniques, eq. 6.13), because
+as independent units (Cochran 1977, Sampling Techniques, ch. 6), because
 samples of one pass are strongly correlated but passes are not.  It reduces to
 ``std(m_i)/sqrt(N)`` when every visit has one window.  ``window_s=None`` weights
 every sample equally (the biased estimate, for comparison).
