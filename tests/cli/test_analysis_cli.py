@@ -152,3 +152,20 @@ def test_commands_are_listed(runner):
     r = runner.invoke(cli, ["--help"])
     for c in ("grid", "dispersion", "exits"):
         assert c in r.output
+
+
+def test_config_table_supplies_defaults_and_flags_win(files, runner, tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[grid]\nbin_m = 25.0\nmin_visits = 2\n")
+    out = tmp_path / "g"
+    r = runner.invoke(cli, ["grid", str(files["velocity"]), "-o", str(out), "--config", str(cfg)])
+    assert r.exit_code == 0, r.output
+    rep = json.loads((out / "grid.json").read_text())
+    assert rep["parameters"]["bin_m"] == 25.0 and rep["parameters"]["min_visits"] == 2
+    r = runner.invoke(cli, ["grid", str(files["velocity"]), "-o", str(out), "--config", str(cfg), "--bin-m", "15",
+                            "--overwrite"])
+    assert r.exit_code == 0, r.output
+    assert json.loads((out / "grid.json").read_text())["parameters"]["bin_m"] == 15.0
+    cfg.write_text("[grid]\nbin_size = 25.0\n")
+    r = runner.invoke(cli, ["grid", str(files["velocity"]), "-o", str(out), "--config", str(cfg), "--overwrite"])
+    assert r.exit_code == 2 and "bin_size" in r.output

@@ -545,32 +545,32 @@ def _relative(tr, noise, *, classes_m, alpha_fsle, delta0_m, min_pairs, chunk, w
             continue
         sq, fin = sq[has], fin[has]
         o = fin.argmax(axis=1)  # first common time of the pair
-        if o.any():  # shift each pair to its own origin (pairs released together need no gather)
+        if (o == o[0]).all():  # pairs that start together: one slice, no gather
+            sep2 = np.full_like(sq, np.nan)
+            sep2[:, : T - o[0]] = sq[:, o[0]:]
+        else:  # shift each pair to its own origin
             lagidx = o[:, None] + np.arange(T)[None, :]
             valid = lagidx < T
             sep2 = np.take_along_axis(sq, np.minimum(lagidx, T - 1), axis=1)
             sep2[~valid] = np.nan
-        else:
-            sep2 = sq
         r0 = np.sqrt(sep2[:, 0])
         cls = np.searchsorted(edges, r0, side="right") - 1
         inc = (cls >= 0) & (cls < ncls)
         onehot = np.zeros((sep2.shape[0], ncls))
         onehot[np.flatnonzero(inc), cls[inc]] = 1.0
         f2 = np.isfinite(sep2)
+        z = np.where(f2, sep2, 0.0)  # zero-filled: sums, and a running maximum no scale reaches
         S0 += onehot.T @ f2.astype(float)
-        S1 += onehot.T @ np.where(f2, sep2, 0.0)
+        S1 += onehot.T @ z
         npairs += onehot.sum(axis=0).astype(np.int64)
-        # FSLE: first-passage times of the running maximum of the separation through each scale
-        sep = np.sqrt(sep2)
-        run = np.fmax.accumulate(np.nan_to_num(sep, nan=-1.0), axis=1)
+        # FSLE: first-passage times of the running maximum of |r|^2 through each delta^2: one searchsorted
+        # over all rows, each row offset by its index times a bound larger than any value
+        run = np.maximum.accumulate(z, axis=1)
         L = run.shape[1]
-        # first index where the (monotone) running maximum reaches each scale: one searchsorted over
-        # all rows, each row offset by its index times a bound larger than any separation
-        big = float(max(np.nanmax(run), deltas[-1])) + 2.0
+        d2s = deltas**2
+        big = float(max(run.max(), d2s[-1])) + 1.0
         rows_off = np.arange(run.shape[0])[:, None] * big
-        flat = (run + 1.0 + rows_off).ravel()
-        pos = np.searchsorted(flat, (deltas[None, :] + 1.0 + rows_off).ravel(), side="left")
+        pos = np.searchsorted((run + rows_off).ravel(), (d2s[None, :] + rows_off).ravel(), side="left")
         cnt = pos.reshape(run.shape[0], nD) - np.arange(run.shape[0])[:, None] * L
         tfirst = np.where(cnt < L, cnt, -1).astype(float)
         start_ok = r0[:, None] < deltas[None, :-1]
