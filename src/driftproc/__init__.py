@@ -31,6 +31,7 @@ _LAZY = {
     "RunFailed": "driftproc.errors",
     "read_stage": "driftproc.io.stagefile",
     "write_stage": "driftproc.io.stagefile",
+    "to_xarray": "driftproc.io.export",
     "grid_from_velocity": "driftproc.analysis.grid",
     "dispersion_from_velocity": "driftproc.analysis.dispersion",
     "exits_from_velocity": "driftproc.analysis.exits",
