@@ -163,3 +163,16 @@ def test_needs_velocities_and_local_frame():
         grid_from_velocity(df, bin_m=0.0)
     with pytest.raises(ValueError, match="min_visits"):
         grid_from_velocity(df, min_visits=1)
+
+
+def test_local_frame_from_metadata_and_xarray(rip):
+    """Without x, y, u_cross, u_long columns the shore frame comes from meta.frame; same grid."""
+    tt, vel = rip
+    a = grid_from_velocity(vel, bin_m=20.0, frame="local", local_frame=tt.meta.frame)
+    b = grid_from_velocity(vel.drop(columns=["x", "y", "u_cross", "u_long"]), bin_m=20.0, frame="local",
+                           local_frame=tt.meta.frame)
+    np.testing.assert_array_equal(a.n_visits, b.n_visits)
+    np.testing.assert_allclose(a.u_mean, b.u_mean, atol=1e-9)
+    ds = a.to_xarray()
+    assert ds.u_mean.dims == ("y", "x") and ds.sizes["x"] == a.x.size
+    np.testing.assert_array_equal(ds.mask.values, a.mask)
