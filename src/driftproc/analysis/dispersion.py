@@ -350,10 +350,9 @@ def _t_l(R: np.ndarray, dt: float, method: str = "efold"):
     return np.where(has, integ, np.nan), np.where(has, z * dt, np.nan)
 
 
-def _slope(d2: np.ndarray, lags: np.ndarray, a: int, b: int):
-    """Least-squares slope of rows of d2 over lag indices [a, b] (NaN-aware)."""
-    d2 = np.atleast_2d(d2)[:, a:b + 1]
-    x = lags[a:b + 1]
+def _slope(d2: np.ndarray, x: np.ndarray):
+    """Least-squares slope of rows of d2 against x (NaN-aware)."""
+    d2 = np.atleast_2d(d2)
     m = np.isfinite(d2)
     n = m.sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -444,20 +443,26 @@ def _absolute(tr, noise, *, n_boot, confidence, min_drifters, min_fraction, rng,
                 entry["reason"] = (f"records too short for the asymptotic K: the fit needs lags from 3 T_L = "
                                    f"{3 * TL:.0f} s, but only {b * dt:.0f} s hold {min_fraction:.0%} of the drifters")
             else:
-                K = float(0.5 * _slope(d2, lags, a, b)[0])
+                # at most 500 evenly spaced lags of the window: neighbouring lags of D^2 are almost
+                # perfectly correlated, so the slope is the same and the bootstrap 20 x cheaper
+                fit_idx = np.unique(np.linspace(a, b, min(b - a + 1, 500)).round().astype(np.int64))
+                K = float(0.5 * _slope(d2[fit_idx], lags[fit_idx])[0])
                 fit = [a * dt, b * dt]
-        # bootstrap over drifters
+        # bootstrap over drifters (D^2 only at the fit lags)
         W = Wb
-        s0b = W @ fin.astype(float)
-        s1b = W @ Xf
-        s2b = W @ (Xf * Xf)
+        if not np.isfinite(K):
+            fit_idx = np.zeros(0, np.int64)
+        Xk = Xf[:, fit_idx]
+        s0b = W @ fin[:, fit_idx].astype(float)
+        s1b = W @ Xk
+        s2b = W @ (Xk * Xk)
         # the noise floor is itself an estimate: each resample draws its own (relative SE from the
         # report's Welch degrees of freedom), so the intervals carry the floor's uncertainty too
         if noise is not None:
             ci_info = noise.info[comp]
             fd = 1.0 + ci_info["position_noise_variance_rel_se"] * rng.standard_normal(W.shape[0])
             fv = 1.0 + ci_info["velocity_noise_variance_rel_se"] * rng.standard_normal(W.shape[0])
-            d2b = _d2_from_sums(s0b, s1b, s2b) - fd[:, None] * noise.d2_term(comp, L)[None, :]
+            d2b = _d2_from_sums(s0b, s1b, s2b) - fd[:, None] * noise.d2_term(comp, L)[fit_idx][None, :]
         else:
             fv = np.zeros(W.shape[0])
             d2b = _d2_from_sums(s0b, s1b, s2b)
@@ -473,7 +478,7 @@ def _absolute(tr, noise, *, n_boot, confidence, min_drifters, min_fraction, rng,
             entry["T_L"] = TL
             entry["T_L_ci"] = ci(TLb)
         if np.isfinite(K):
-            Kb = 0.5 * _slope(d2b, lags, int(fit[0] / dt), int(fit[1] / dt))
+            Kb = 0.5 * _slope(d2b, lags[fit_idx])
             entry["K"] = K
             entry["K_ci"] = ci(Kb)
         th = _thin(L)
@@ -512,9 +517,10 @@ def _relative(tr, noise, *, classes_m, alpha_fsle, delta0_m, min_pairs, chunk, w
     nd = len(tr.names)
     use = tr.pos_ok
     T = int(k[use].max()) + 1 if use.any() else 0
-    A = np.full((nd, T, 2), np.nan)
-    A[tr.code[use], k[use], 0] = tr.X[use]
-    A[tr.code[use], k[use], 1] = tr.Y[use]
+    Ax = np.full((nd, T), np.nan)  # one contiguous array per component (fast pair differences)
+    Ay = np.full((nd, T), np.nan)
+    Ax[tr.code[use], k[use]] = tr.X[use]
+    Ay[tr.code[use], k[use]] = tr.Y[use]
     ii_all, jj_all = np.triu_indices(nd, 1)
     chunk = max(1, min(int(chunk), 4_000_000 // max(T, 1)))
     edges = np.asarray(classes_m, dtype=float)
@@ -537,8 +543,9 @@ def _relative(tr, noise, *, classes_m, alpha_fsle, delta0_m, min_pairs, chunk, w
     cntdt = np.zeros((ncls + 1, nD - 1))
     for c0 in range(0, ii_all.size, chunk):  # chunks of pairs; vectorised over pairs and lags inside
         ii, jj = ii_all[c0:c0 + chunk], jj_all[c0:c0 + chunk]
-        d = A[ii] - A[jj]  # (p, T, 2)
-        sq = d[..., 0] ** 2 + d[..., 1] ** 2
+        dx = Ax[ii] - Ax[jj]  # (p, T)
+        dy = Ay[ii] - Ay[jj]
+        sq = dx * dx + dy * dy
         fin = np.isfinite(sq)
         has = fin.any(axis=1)
         if not has.any():
