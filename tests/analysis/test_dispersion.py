@@ -194,8 +194,10 @@ def test_too_few_drifters_and_pairs_warn_and_give_nan(caplog):
     assert all(c["reason"] and "too few pairs" in c["reason"] for c in res.relative["classes"].values())
     assert np.isnan(np.asarray(res.relative["fsle"]["lambda_per_s"], float)).all()
     codes = {w["code"] for w in res.warnings}
-    assert "too_few_pairs" in codes
-    assert "too few pairs" in caplog.text
+    assert {"too_few_pairs", "too_few_pairs_in_class", "absolute_easting", "absolute_northing"} <= codes
+    assert "too few drifters: 3 < 5; K and T_L are NaN" in caplog.text
+    assert "fewer than 5 pairs in initial-separation class(es) 0-5 m (0)" in caplog.text
+    assert caplog.text.count("initial-separation class") == 1  # one warning, not one per class
 
 
 def test_bad_arguments():

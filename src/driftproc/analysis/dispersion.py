@@ -388,6 +388,7 @@ def _absolute(tr, noise, *, n_boot, confidence, min_drifters, min_fraction, rng,
                                  "T_L": float("nan"), "T_L_ci": [float("nan"), float("nan")], "reason": None}
         if nd_total < min_drifters:
             entry["reason"] = f"too few drifters: {nd_total} < {min_drifters}"
+            _warn(warnings, "absolute_" + comp, f"dispersion ({comp}): {entry['reason']}; K and T_L are NaN")
             res[comp] = entry
             continue
         P = P[present]
@@ -603,14 +604,14 @@ def _relative(tr, noise, *, classes_m, alpha_fsle, delta0_m, min_pairs, chunk, w
         return out
 
     lags = np.arange(T) * dt
+    sparse: list[str] = []
     for c in range(ncls):
         entry: dict[str, Any] = {"r0_range_m": [float(edges[c]), float(edges[c + 1])], "n_pairs": int(npairs[c]),
                                  "reason": None}
         if npairs[c] < min_pairs:
             entry["reason"] = f"too few pairs: {int(npairs[c])} < {min_pairs}"
             entry.update({"lag_s": [], "D2_m2": [], "K_of_lag": [], "fsle": _fsle(sumdt[c], cntdt[c])})
-            _warn(warnings, "relative_" + labels[c],
-                  f"dispersion: initial separation {labels[c].replace('_', ' ')}: {entry['reason']}; curves NaN")
+            sparse.append(f"{labels[c].replace('_', ' ')} ({int(npairs[c])})")
             res[labels[c]] = entry
             continue
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -628,6 +629,10 @@ def _relative(tr, noise, *, classes_m, alpha_fsle, delta0_m, min_pairs, chunk, w
                 entry["noise_dominated"] = (pair_term >= 0.5 * d2raw)[th]
             entry["noise_dominated_class"] = bool(edges[c + 1] <= 2.0 * noise_rms)
         res[labels[c]] = entry
+    if sparse:  # one warning for all the classes with too few pairs
+        _warn(warnings, "too_few_pairs_in_class",
+              f"dispersion: fewer than {min_pairs} pairs in initial-separation class(es) {', '.join(sparse)}; "
+              "their curves are NaN")
     out = {"classes": res, "n_pairs": n_pairs_total, "fsle": _fsle(tot_sum, tot_cnt),
            "fsle_alpha": alpha_fsle, "noise_term_m2": pair_term if noise is not None else None,
            "noise_separation_rms_m": noise_rms}
