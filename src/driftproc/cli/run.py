@@ -18,7 +18,7 @@ from driftproc.cli.options import config_opt, handle_errors, overwrite_opt
 
 log = logging.getLogger(__name__)
 
-__all__ = ["run", "RUN_TABLES", "ingest_overrides"]
+__all__ = ["run", "RUN_TABLES", "ingest_overrides", "table_overrides"]
 
 #: the config tables `driftproc run` reads (as the pipeline does; restated to keep start-up lean)
 RUN_TABLES = ("ingest", "gaps", "surfing", "filter", "velocity", "run")
@@ -27,13 +27,18 @@ format_opt = click.option("--format", "format", type=click.Choice(["auto", "nmea
                           default=None, help="Input format (default: [ingest] format, else detected from content).")
 
 
-def ingest_overrides(cfg: dict, **flags) -> dict:
-    """``cfg`` with the command-line ingest flags given (not None) put into its ``[ingest]`` table."""
+def table_overrides(cfg: dict, table: str, **flags) -> dict:
+    """``cfg`` with the command-line flags given (not None) put into its ``[table]`` (flags win)."""
     given = {k: v for k, v in flags.items() if v is not None}
     if not given:
         return cfg
-    table = cfg.get("ingest", {})
-    return {**cfg, "ingest": {**(table if isinstance(table, dict) else {}), **given}}
+    t = cfg.get(table, {})
+    return {**cfg, table: {**(t if isinstance(t, dict) else {}), **given}}
+
+
+def ingest_overrides(cfg: dict, **flags) -> dict:
+    """``cfg`` with the command-line ingest flags given (not None) put into its ``[ingest]`` table."""
+    return table_overrides(cfg, "ingest", **flags)
 
 
 class _Progress:
@@ -65,6 +70,9 @@ class _Progress:
               help="Write trajectory.png and timeseries.png.")
 @click.option("--local/--utm", "local_frame", default=True, show_default=True,
               help="Draw the figure in the local frame when one is configured, else UTM.")
+@click.option("--source", "velocity_source", type=click.Choice(["positions", "doppler", "fused"]), default=None,
+              help="Velocity from differenced positions (paper), the receiver's Doppler velocity, or both fused "
+                   "(default: [velocity] source, else positions).")
 @click.option("--keep-stages/--no-keep-stages", default=False, show_default=True,
               help="Also write every stage's table (ingest, gaps, surfing, filtered), not only velocity.parquet.")
 @click.option("--progress/--no-progress", default=None,
@@ -73,7 +81,7 @@ class _Progress:
 @overwrite_opt
 @click.pass_context
 @handle_errors
-def run(ctx, inputs, output, format, figure, local_frame, keep_stages, progress, config, overwrite):
+def run(ctx, inputs, output, format, figure, local_frame, velocity_source, keep_stages, progress, config, overwrite):
     """The whole chain, ingest -> gaps -> surfing -> filter -> velocity.
 
     INPUT... are raw logs or folders of logs.  Writes velocity.parquet,
@@ -87,7 +95,7 @@ def run(ctx, inputs, output, format, figure, local_frame, keep_stages, progress,
 
     cfg = ctx.meta.get("driftproc_config", {}) or {}
     source = str(config or "config")  # the config callback has checked its top-level tables
-    cfg = ingest_overrides(cfg, format=format)
+    cfg = table_overrides(ingest_overrides(cfg, format=format), "velocity", source=velocity_source)
     verbosity = (ctx.obj or {}).get("verbosity", 0) if ctx.obj is not None else 0
     if progress is None:
         progress = sys.stderr.isatty() and verbosity >= 0
