@@ -172,6 +172,17 @@ def test_doppler_source_refused_without_fields(track):
         velocity(g, source="doppler")
     with pytest.raises(ValueError, match="source"):
         velocity(g, source="radar")
+    # a logger that writes speed 0.0 at every epoch (the sample stationary log does) has no Doppler
+    g["sog"] = 0.0
+    g["cog"] = 0.0
+    with pytest.raises(SchemaError, match="no receiver velocity"):
+        velocity(g, source="doppler")
+    from driftproc.stages.velocity import doppler_fields
+
+    assert doppler_fields(g)["D1"] == {"fields": [], "samples": 0, "rate_hz": None,
+                                       "placeholder_fields": ["sog/cog"]}
+    g.loc[g.index[3], "sog"] = 0.01  # one real value: the fields are there
+    assert doppler_fields(g)["D1"]["fields"] == ["sog/cog"]
 
 
 def test_fused_keeps_the_positions_mean_and_the_doppler_waves():

@@ -396,7 +396,9 @@ def doppler_fields(df: pd.DataFrame) -> dict:
     -------
     dict
         ``{drifter: {"fields": [...], "samples": n, "rate_hz": r}}``: ``fields``
-        among ``"vel_e/vel_n"`` and ``"sog/cog"`` with at least one finite pair;
+        among ``"vel_e/vel_n"`` and ``"sog/cog"`` with at least one finite pair
+        (a pair that is exactly zero at every sample is a placeholder, listed
+        under ``placeholder_fields`` and not counted);
         ``samples`` the rows with a Doppler velocity; ``rate_hz`` one over the
         median interval between them (None with fewer than 2).
     """
@@ -414,6 +416,20 @@ def doppler_fields(df: pd.DataFrame) -> dict:
     t_ns = pd.DatetimeIndex(pd.to_datetime(df["time"], utc=True)).as_unit("ns").asi8
     codes, names = pd.factorize(df["drifter"])
     k = len(names)
+    # A pair that is exactly zero at every sample of a drifter is a logger's placeholder, not a
+    # measurement (a receiver's Doppler speed of a drifter in water is never 0.000 for a whole
+    # deployment; static-hold receivers report 0 only when stationary): treat it as absent.
+    placeholder = {}
+    for name, have, speed in (("vel_e/vel_n", have_uv, None if cols["vel_e"] is None else
+                               np.hypot(np.nan_to_num(cols["vel_e"]), np.nan_to_num(cols["vel_n"]))),
+                              ("sog/cog", have_sc, None if cols["sog"] is None else np.nan_to_num(cols["sog"]))):
+        if speed is None:
+            continue
+        nonzero = np.bincount(codes, weights=have & (speed != 0), minlength=k)
+        finite = np.bincount(codes, weights=have, minlength=k)
+        only_zero = (finite > 0) & (nonzero == 0)
+        have &= ~only_zero[codes]
+        placeholder[name] = only_zero
     n_uv = np.bincount(codes, weights=have_uv, minlength=k)
     n_sc = np.bincount(codes, weights=have_sc, minlength=k)
     any_ = have_uv | have_sc
@@ -431,6 +447,9 @@ def doppler_fields(df: pd.DataFrame) -> dict:
             "samples": int(n_any[i]),
             "rate_hz": float(1e9 / med[i]) if i in med.index else None,
         }
+        zeros = [f for f, z in placeholder.items() if z[i]]
+        if zeros:
+            out[str(name)]["placeholder_fields"] = zeros
     return out
 
 
