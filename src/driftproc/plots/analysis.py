@@ -66,14 +66,21 @@ def plot_grid(res, path: str | os.PathLike, *, tracks=None, max_track_points: in
         xs = np.column_stack([res.x - b / 2 + eps, res.x + b / 2 - eps]).ravel()
         ys = np.column_stack([res.y - b / 2 + eps, res.y + b / 2 - eps]).ravel()
         hm = np.repeat(np.repeat(hatch, 2, axis=0), 2, axis=1).astype(float)
-        ax.contourf(xs, ys, hm, levels=[0.5, 1.5], colors="none", hatches=["//"], zorder=2)
+        with plt.rc_context({"hatch.color": "0.65", "hatch.linewidth": 0.5}):
+            ax.contourf(xs, ys, hm, levels=[0.5, 1.5], colors="none", hatches=["////"], zorder=2)
     good = ~res.mask
     spd = np.hypot(res.u_mean, res.v_mean)
     if good.any():
+        vmax = max(float(np.nanmax(spd[good])), 1e-6)
+        # the fastest mean flow spans 1.5 bins: arrows readable at the scale of the whole deployment
+        scale = 1.0 / (1.5 * b / vmax)
         q = ax.quiver(XX[good], YY[good], res.u_mean[good], res.v_mean[good], spd[good], cmap="viridis",
                       angles="xy" if equal else "uv", scale_units="xy" if equal else None,
-                      scale=1.0 / (0.8 * b / max(np.nanmax(spd[good]), 1e-6)) if equal else None,
-                      units="dots", width=2.0, headwidth=3.5, headlength=4.0, headaxislength=3.5, zorder=3)
+                      scale=scale if equal else None, pivot="middle",
+                      units="dots", width=2.5, headwidth=3.5, headlength=4.0, headaxislength=3.5, zorder=3)
+        ref = float(f"{vmax / 2:.1g}")  # a round reference speed
+        ax.quiverkey(q, 0.06, 0.97, ref, f"{ref:g} m/s", labelpos="E", coordinates="axes",
+                     fontproperties={"size": 8})
         fig.colorbar(q, ax=ax, label="mean speed (m/s)")
     cx, cy = res.coords
     lab = {"easting": "easting (m)", "northing": "northing (m)", "x": "x, cross-shore, onshore + (m)",
