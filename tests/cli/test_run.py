@@ -202,3 +202,25 @@ def test_makefile_batch_processes_each_deployment_and_reruns_only_what_changed(s
     (deps / "second" / "D01.nmea").touch()
     again = subprocess.run([*base[:1], "-n", *base[1:]], capture_output=True, text=True, check=True)
     assert again.stdout.count(" run ") == 1 and "second" in again.stdout
+
+
+@pytest.mark.parametrize("command", ["grid", "dispersion", "exits", "waves", "noise", "validate"])
+def test_default_config_tables_of_the_analysis_commands_are_their_defaults(command):
+    """configs/default.toml documents each command's options with the values the command uses anyway."""
+    import tomllib
+
+    from driftproc.cli.main import cli as group
+
+    cfg = tomllib.loads((REPO / "configs" / "default.toml").read_text())
+    if command not in cfg:
+        pytest.skip(f"no [{command}] table")
+    cmd = group.get_command(None, command)
+    defaults = {p.name: p.default for p in cmd.params}
+    for k, v in cfg[command].items():
+        if isinstance(v, dict):
+            continue
+        assert k in defaults, f"[{command}] {k} is not an option of driftproc {command}"
+        d = defaults[k]
+        if isinstance(d, (list, tuple)):
+            d = list(d)
+        assert v == d or (isinstance(d, float) and v == pytest.approx(d)), (command, k, v, d)

@@ -111,8 +111,10 @@ def add_verbosity_options(cmd: click.Command) -> click.Command:
     for name, opts, text in (("verbose", ["-v", "--verbose"], "More log output on stderr (repeatable)."),
                              ("quiet", ["-q", "--quiet"], "Less log output on stderr (repeatable).")):
         if not flags & set(opts):
-            cmd.params.append(click.Option(opts, name, count=True, expose_value=False,
-                                           callback=_verbosity_callback, help=text))
+            opt = click.Option(opts, name, count=True, expose_value=False, callback=_verbosity_callback,
+                               help=text)
+            opt.show_default = False  # a counter has no default worth showing ("[default: (verbose)]")
+            cmd.params.append(opt)
     if isinstance(cmd, click.Group):
         for sub in cmd.commands.values():
             add_verbosity_options(sub)
