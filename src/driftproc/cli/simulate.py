@@ -183,10 +183,12 @@ def run(height_m, period_s, depth_m, breaking_ratio, roller_c, current_ms, relea
                   overwrite=overwrite)
     log.info("simulated %.0f s in %.2f s", res["t_end_s"] if res["t_end_s"] == res["t_end_s"] else 0, elapsed)
     _warn_breaking(res["height_m"], res["depth_m"])
-    if res["blew_up"]:
-        log.warning("the integration blew up; try a smaller --dt")
-    if res["captured"]:
-        log.warning("the drifter was captured by the roller (too few wave encounters); averaged to the time cap")
+    status = _run_status(res, cfg)
+    out["stability"], out["stability_reason"] = status
+    if status[0] == "blew_up":
+        log.warning("stability: blew up: %s; try a smaller --dt", status[1])
+    elif status[0] != "ok":
+        log.warning("stability: %s: %s", status[0], status[1])
     if as_json:
         _echo_json(out)
         _fail_on_nan(out)
@@ -194,7 +196,19 @@ def run(height_m, period_s, depth_m, breaking_ratio, roller_c, current_ms, relea
     click.echo(f"drifter velocity {out['drifter_velocity_ms']:+.4f} m/s, current {current_ms:+.4f} m/s, "
                f"error {out['error_ms']:+.4f} m/s (over {int(res['n_encounters'])} encounters)")
     click.echo(f"trajectories: {output}")
+    click.echo(f"stability: {status[0]}" + (f" ({status[1]})" if status[1] else
+               f" (dt {res['dt_s'] * 1e3:.3g} ms, largest tether strain {res['max_tether_strain']:.2f})"))
     _fail_on_nan(out)
+
+
+def _run_status(res: dict, cfg) -> tuple[str, str]:
+    """(status, reason) of one run, see :mod:`driftproc.sim.stability`."""
+    import pandas as pd
+
+    from driftproc.sim.stability import classify_runs
+
+    c = classify_runs(pd.DataFrame([res]), cfg).iloc[0]
+    return str(c.status), str(c.reason)
 
 
 #: depth-limited breaking: no steady wave is higher than about 0.78 h (McCowan); the paper's
@@ -250,13 +264,7 @@ def sweep(sweep_file, outdir, overwrite, workers, chunk_size, progress, schedule
         check_output_path(outdir / name, overwrite)
     spec, cfg = load_sweep(sweep_file)
     params = sweep_table(spec, cfg)
-    if progress is None:
-        progress = sys.stderr.isatty()
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(params), unit="sim", file=sys.stderr, desc="sweep")
+    bar = _progress_bar(progress, len(params), "sweep")
     client = None
     if scheduler:
         try:
@@ -282,9 +290,190 @@ def sweep(sweep_file, outdir, overwrite, workers, chunk_size, progress, schedule
     write_parquet(res, outdir / "sweep.parquet", kind="simulate.sweep", meta=meta, overwrite=overwrite)
     write_csv(res, outdir / "sweep.csv", overwrite=overwrite)
     save_figure(plot_fig7(res), outdir / "fig7.png", overwrite=overwrite)
-    n_cap, n_bad = int(res.captured.sum()), int(res.blew_up.sum())
-    click.echo(f"{len(res)} simulations in {elapsed:.1f} s ({n_cap} captured by the roller, {n_bad} blew up)")
+    from driftproc.sim.stability import stability_line
+
+    click.echo(f"{len(res)} simulations in {elapsed:.1f} s")
+    click.echo(stability_line(res, cfg))
     click.echo(f"results: {outdir / 'sweep.parquet'}, {outdir / 'sweep.csv'}; figure: {outdir / 'fig7.png'}")
+
+
+def _progress_bar(progress: bool | None, total: int, desc: str):
+    """A tqdm bar on stderr, or None.
+
+    Default (``progress`` None): only when stderr is a terminal and ``-q`` was not given.
+    """
+    if progress is None:
+        ctx = click.get_current_context(silent=True)
+        root = ctx.find_root().obj if ctx is not None else None
+        quiet = isinstance(root, dict) and root.get("verbosity", 0) < 0
+        progress = sys.stderr.isatty() and not quiet
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="sim", file=sys.stderr, desc=desc)
+
+
+# --------------------------------------------------------------------------- bias
+def _currents(ctx, param, value):
+    from driftproc.sim.bias import parse_currents
+
+    try:
+        return parse_currents(str(value))
+    except ValueError as e:
+        raise click.BadParameter(str(e), ctx=ctx, param=param) from None
+
+
+def _phases(ctx, param, value):
+    try:
+        out = [float(v) for v in str(value).split(",") if v.strip()]
+    except ValueError:
+        raise click.BadParameter(f"must be a comma-separated list of fractions of a wavelength, got {value!r}",
+                                 ctx=ctx, param=param) from None
+    if not out or any(not math.isfinite(v) for v in out):
+        raise click.BadParameter(f"must be finite fractions of a wavelength, got {value!r}", ctx=ctx, param=param)
+    return out
+
+
+@simulate.command(short_help="The bias a day's waves imply: error against current, drifter = M U + I.")
+@click.option("--height", "height_m", type=float, required=True, callback=nonneg,
+              help="Wave height H, m (0: still water).")
+@click.option("--period", "period_s", type=float, required=True, callback=positive, help="Wave period T, s.")
+@click.option("--depth", "depth_m", type=float, default=None, callback=positive,
+              help="Mean depth h, m [default: H / breaking ratio; 1 m without waves].")
+@click.option("--breaking-ratio", type=float, default=0.6, show_default=True, callback=positive,
+              help="H/h used when --depth is not given.")
+@click.option("--roller", "roller_c", type=float, default=4.0, show_default=True, callback=nonneg,
+              help="Roller area parameter c (0: no roller).")
+@click.option("--parachutes", "n_parachutes", type=click.IntRange(0, 3), default=2, show_default=True,
+              help="Number of parachutes (0: receiver alone).")
+@click.option("--assembly", "assembly_file", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="Assembly/flow/numerics TOML (default: the paper's values, configs/assembly.toml).")
+@click.option("--currents", "currents", default="-1:1:0.25", show_default=True, callback=_currents,
+              help="Currents U, m/s (positive onshore): 'start:stop:step' or 'a,b,c'.")
+@click.option("--release-phases", "release_phases", default="0.5", show_default=True, callback=_phases,
+              help="Release positions (fractions of L ahead of the crest), averaged; comma-separated.")
+@click.option("--dt", "dt_s", type=float, default=None, callback=positive,
+              help="RK4 time step, s [default from the assembly file: 0.002].")
+@click.option("--workers", type=click.IntRange(1, None), default=None,
+              help="Threads [default: CPU count].")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as one JSON object.")
+@config_opt
+@handle_errors
+def bias(height_m, period_s, depth_m, breaking_ratio, roller_c, n_parachutes, assembly_file, currents,
+         release_phases, dt_s, workers, as_json, config):
+    """Predicted drifter error against the current for one day's conditions.
+
+    Runs the simulator at every current and fits drifter = M x Eulerian + I
+    (the regression of the paper's Table 2), to set beside a validation.
+    --json prints M, I (with 95 % fit intervals) and, per current,
+    current_ms and error_ms.
+    """
+    from driftproc.sim.bias import bias_from_conditions
+    from driftproc.sim.stability import stability_line
+
+    cfg = _sim_config(assembly_file, dt_s)
+    if depth_m is not None:
+        _warn_breaking(height_m, depth_m)
+    t0 = time.perf_counter()
+    b = bias_from_conditions(height_m=height_m, period_s=period_s, roller_c=roller_c, n_parachutes=n_parachutes,
+                             currents_m_s=currents, depth_m=depth_m, breaking_ratio=breaking_ratio,
+                             release_phases=release_phases, config=cfg, workers=workers)
+    elapsed = time.perf_counter() - t0
+    line = stability_line(b.runs, cfg)
+    d = b.to_dict()
+    d["stability"] = line
+    d["elapsed_s"] = elapsed
+    if as_json:
+        _echo_json(d)
+        return
+    click.echo(f"H = {height_m:g} m, T = {period_s:g} s, h = {b.conditions['depth_m']:.3g} m, roller c = "
+               f"{roller_c:g}, {n_parachutes} parachute(s): {len(b.table)} currents in {elapsed:.1f} s")
+    click.echo("  current (m/s)   drifter (m/s)   error (m/s)")
+    for r in b.table.itertuples():
+        flag = "  captured" if r.captured else ("  blew up" if r.blew_up else "")
+        click.echo(f"  {r.current_ms:+12.3f}   {r.drifter_velocity_ms:+12.4f}   {r.error_ms:+10.4f}{flag}")
+    click.echo(f"drifter = M x Eulerian + I:  M = {b.M:.4f} [{b.M_ci[0]:.4f}, {b.M_ci[1]:.4f}], "
+               f"I = {b.I:+.4f} [{b.I_ci[0]:+.4f}, {b.I_ci[1]:+.4f}] m/s (95 % fit intervals), "
+               f"R^2 = {b.r2:.4f}")
+    click.echo(line)
+
+
+# --------------------------------------------------------------------------- sensitivity
+@simulate.command(short_help="Which open modelling choice decides which Fig. 7 finding.")
+@click.option("-o", "--output", "outdir", required=True, type=click.Path(file_okay=False),
+              help="Folder for sensitivity.parquet, findings.csv, findings.md and sensitivity.png.")
+@overwrite_opt
+@click.option("--variant", "variant_names", multiple=True, metavar="NAME",
+              help="Run only these variants (repeatable; 'default' and the names of "
+                   "driftproc.sim.sensitivity.VARIANTS / COMBINATIONS) [default: all].")
+@click.option("--combinations/--no-combinations", default=True, show_default=True,
+              help="Also run the combinations of choices (with no --variant).")
+@click.option("--full", is_flag=True, default=False,
+              help="The full Table 1 sweep for every variant (slow) instead of the reduced study sweep "
+                   "(c = 2, 6; U = -1, -0.5, 0, 0.5, 1 m/s).")
+@click.option("--workers", type=click.IntRange(1, None), default=None, help="Threads [default: CPU count].")
+@click.option("--progress/--no-progress", default=None,
+              help="Progress bar on stderr [default: only when stderr is a terminal and not -q].")
+@config_opt
+@handle_errors
+def sensitivity(outdir, overwrite, variant_names, combinations, full, workers, progress, config):
+    """The Table 1 sweep under each variant of the open choices, scored against the paper.
+
+    Every variant is scored against the seven Fig. 7 findings of section 3.3
+    written as tests (docs/simulator.md); the table says which choice decides
+    which finding, the figure compares the default with the variants that
+    change one.
+    """
+    from driftproc.io.stagefile import atomic_write, check_output_path
+    from driftproc.sim.output import save_figure, write_csv, write_parquet
+    from driftproc.sim.plots import plot_sensitivity
+    from driftproc.sim.sensitivity import (
+        COMBINATIONS,
+        DEFAULT,
+        STUDY_SWEEP,
+        VARIANTS,
+        findings_markdown,
+        run_study,
+        study_size,
+    )
+    from driftproc.sim.sweep import SweepSpec
+
+    known = {"default": DEFAULT, **VARIANTS, **COMBINATIONS}
+    if variant_names:
+        bad = [v for v in variant_names if v not in known]
+        if bad:
+            raise click.BadParameter(f"unknown variant(s) {bad}; known: {sorted(known)}", param_hint="'--variant'")
+        chosen = [known[v] for v in dict.fromkeys(("default",) + tuple(variant_names))]
+    else:
+        chosen = [DEFAULT, *VARIANTS.values(), *(COMBINATIONS.values() if combinations else ())]
+    outdir = Path(outdir)
+    names = ("sensitivity.parquet", "findings.csv", "findings.md", "sensitivity.png")
+    for name in names:
+        check_output_path(outdir / name, overwrite)
+    spec = SweepSpec() if full else STUDY_SWEEP
+    bar = _progress_bar(progress, study_size(chosen, spec), "sensitivity")
+    t0 = time.perf_counter()
+    try:
+        res, scores = run_study(chosen, spec, workers=workers, progress=bar.update if bar is not None else None)
+    finally:
+        if bar is not None:
+            bar.close()
+    elapsed = time.perf_counter() - t0
+    meta = {"variants": [v.__dict__ for v in chosen], "sweep": spec.__dict__, "elapsed_s": elapsed}
+    write_parquet(res, outdir / "sensitivity.parquet", kind="simulate.sensitivity", meta=meta, overwrite=overwrite)
+    write_csv(scores, outdir / "findings.csv", overwrite=overwrite)
+    md = findings_markdown(scores, chosen)
+    atomic_write(check_output_path(outdir / "findings.md", overwrite), lambda fh: fh.write(md), mode="w")
+    save_figure(plot_sensitivity(res, scores), outdir / "sensitivity.png", overwrite=overwrite)
+    ndef = scores[scores.variant == "default"].passed.sum()
+    click.echo(f"{len(chosen)} variants, {len(res)} simulations in {elapsed:.0f} s; default passes {ndef} of 7 findings")
+    for v in chosen:
+        s = scores[scores.variant == v.name]
+        click.echo(f"  {v.name:38s} {''.join(f.finding if p else '..' for f, p in zip(s.itertuples(), s.passed))}"
+                   f"  ({int(s.passed.sum())}/7)")
+    click.echo(f"results: {outdir / 'sensitivity.parquet'}; table: {outdir / 'findings.md'}; "
+               f"figure: {outdir / 'sensitivity.png'}")
 
 
 # --------------------------------------------------------------------------- animate

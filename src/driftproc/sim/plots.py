@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["plot_fig7", "plot_snapshots", "animate_runs", "RunView"]
+__all__ = ["plot_fig7", "plot_sensitivity", "plot_snapshots", "animate_runs", "RunView"]
 
 _PARACHUTE_STYLE = {0: ("0.6", "--"), 1: ("tab:blue", "-"), 2: ("tab:orange", "-"), 3: ("tab:green", "-")}
 
@@ -94,6 +94,83 @@ def plot_fig7(results: pd.DataFrame, *, path=None, dpi: int = 80, show_receiver_
     fig.tight_layout(rect=(0, 0, 1, 0.94))
     if path is not None:
         fig.savefig(path, dpi=dpi)
+    return fig
+
+
+def plot_sensitivity(results: pd.DataFrame, scores: pd.DataFrame, *, max_variants: int = 9, dpi: int = 80):
+    """The sensitivity study: the default beside the variants that change a finding.
+
+    Six panels, each the quantity one or two findings are about: (a) F1 the
+    lone receiver's mean error against H; (b) F2/F6 the mean error against
+    the number of parachutes at H = 1 m; (c) F3 error against U at H = 1 m,
+    T = 10 s; (d, e) F4/F5 error against U in short waves with the largest
+    roller; (f) F7 the mean |error| at H = 2 m against the roller size.  The
+    default is the thick black line; the legend (outside the axes) gives each
+    variant's score.
+
+    Parameters
+    ----------
+    results : DataFrame
+        :func:`driftproc.sim.sensitivity.run_study` results (``variant`` column).
+    scores : DataFrame
+        Its scores.
+    max_variants : int
+        Most variants drawn besides the default (those changing most findings first).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from driftproc.sim.sensitivity import changed_findings
+
+    plt = _plt()
+    ch = changed_findings(scores)
+    order = ch.groupby("variant").size().sort_values(ascending=False, kind="stable")
+    shown = ["default"] + [v for v in order.index if v != "default"][:max_variants]
+    score = scores.groupby("variant").passed.sum()
+    ok = results[np.isfinite(results.error_ms)]
+    cs = sorted(ok.roller_c.unique())
+    c_small, c_large = cs[0], cs[-1]
+    fig, axes = plt.subplots(2, 3, figsize=(12.5, 6.2))
+    ax = axes.ravel()
+    cmap = plt.get_cmap("tab10")
+    for k, v in enumerate(shown):
+        d = ok[ok.variant == v]
+        kw = dict(color="k", lw=2.4, zorder=5) if v == "default" else dict(color=cmap(k % 10), lw=1.2)
+        lab = f"{v} ({int(score.get(v, 0))}/7)"
+        a = d[d.n_parachutes == 0].groupby("height_m").error_ms.mean()
+        ax[0].plot(a.index, a.values, marker="o", ms=3, label=lab, **kw)
+        b = d[(d.height_m == 1.0) & (d.n_parachutes >= 1)].groupby("n_parachutes").error_ms.mean()
+        ax[1].plot(b.index, b.values, marker="o", ms=3, **kw)
+        for i, (H, T, c, n) in zip((2, 3, 4), ((1.0, 10.0, c_small, 2), (1.0, 5.0, c_large, 2),
+                                                (0.5, 5.0, c_large, 1))):
+            e = d[(d.height_m == H) & (d.period_s == T) & (d.roller_c == c) & (d.n_parachutes == n)]
+            e = e.groupby("current_ms").error_ms.mean()
+            ax[i].plot(e.index, e.values, marker=".", ms=4, **kw)
+        f = d[(d.height_m == 2.0) & (d.n_parachutes >= 1)].assign(abs_e=lambda x: x.error_ms.abs())
+        f = f.groupby("roller_c").abs_e.mean()
+        ax[5].plot(f.index, f.values, marker="o", ms=3, **kw)
+    titles = ["(a) F1: receiver alone, mean error", "(b) F2, F6: H = 1 m, mean error",
+              f"(c) F3: H = 1 m, T = 10 s, c = {c_small:g}, 2 parachutes",
+              f"(d) F4, F5: H = 1 m, T = 5 s, c = {c_large:g}, 2 parachutes",
+              f"(e) F4, F5: H = 0.5 m, T = 5 s, c = {c_large:g}, 1 parachute",
+              "(f) F7: H = 2 m, parachutes, mean |error|"]
+    xlabels = ["wave height H (m)", "parachutes", "mean current U (m/s)", "mean current U (m/s)",
+               "mean current U (m/s)", "roller size c"]
+    for a, t, xl in zip(ax, titles, xlabels):
+        a.set_title(t, fontsize=9)
+        a.set_xlabel(xl, fontsize=8)
+        a.axhline(0, color="0.4", lw=0.5)
+        a.grid(True, lw=0.3)
+        a.tick_params(labelsize=7)
+    ax[1].set_xticks([1, 2, 3])
+    for a in (ax[0], ax[3]):
+        a.set_ylabel("drifter minus U (m/s)", fontsize=8)
+    fig.legend(*ax[0].get_legend_handles_labels(), loc="center left", bbox_to_anchor=(0.80, 0.5), fontsize=8,
+               frameon=False, title="variant (findings passed)", title_fontsize=8)
+    fig.suptitle("Sensitivity of the Fig. 7 findings to the open modelling choices (thick black: default)",
+                 fontsize=10)
+    fig.tight_layout(rect=(0, 0, 0.80, 0.96))
     return fig
 
 
