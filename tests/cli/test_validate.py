@@ -267,3 +267,49 @@ def test_real_aquadopp_end_to_end(runner, tmp_path):
         assert rep[comp]["n_pairs"] == 8
         np.testing.assert_allclose([rep[comp]["M"], rep[comp]["I"]], [M_TRUE, I_TRUE], atol=1e-9)
         np.testing.assert_allclose(rep[comp]["R2"], 1.0, atol=1e-12)
+
+
+def test_model_beside_the_measured_statistics(runner, case):
+    """validation.json and Fig. 10 carry the simulator's M and I for the day's waves (issue 16)."""
+    from driftproc.sim.bias import bias_from_conditions
+
+    extra = ["--shore-normal-deg", str(SHORE), "--wave-height-m", "0.5", "--wave-period-s", "5",
+             "--model-roller", "2,4", "--model-parachutes", "1", "--model-currents", "-0.3:0.3:0.3"]
+    r = runner.invoke(cli, _args(case, "m", *extra))
+    assert r.exit_code == 0, r.output
+    rep = json.loads((case["dir"] / "m" / "validation.json").read_text())
+    m = rep["model"]
+    assert m["component"] == "cross_shore" and m["roller_c"] == 4.0 and m["n_parachutes"] == 1
+    assert [p["current_ms"] for p in m["per_current"]] == [-0.3, 0.0, 0.3]
+    # the same numbers as the simulator called directly (independent path: no validate code)
+    b = bias_from_conditions(height_m=0.5, period_s=5.0, roller_c=4.0, n_parachutes=1,
+                             currents_m_s=[-0.3, 0.0, 0.3])
+    np.testing.assert_allclose([m["M"], m["I"]], [b.M, b.I], atol=1e-12)
+    assert m["M_roller_range"][0] <= m["M"] <= m["M_roller_range"][1]
+    assert m["M_fit_ci"][0] <= m["M"] <= m["M_fit_ci"][1]
+    c = m["comparison"]
+    np.testing.assert_allclose(c["M_difference"], rep["cross_shore"]["M"] - m["M"], atol=1e-12)
+    lo, hi = rep["cross_shore"]["M_ci"]
+    assert c["model_M_in_measured_ci"] == (lo <= m["M"] <= hi)
+    assert rep["provenance"]["parameters"]["wave_height_m"] == 0.5
+    assert "Model (simulator, H = 0.5 m, T = 5 s" in r.output and "M measured" in r.output
+    assert (case["dir"] / "m" / "fig10.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("extra, msg", [
+    (["--wave-height-m", "1"], "give both --wave-height-m and --wave-period-s"),
+    (["--wave-period-s", "8"], "give both --wave-height-m and --wave-period-s"),
+    (["--wave-height-m", "-1", "--wave-period-s", "8"], "must be a positive number"),
+    (["--wave-height-m", "1", "--wave-period-s", "0"], "must be a positive number"),
+    (["--water-depth-m", "0"], "must be a positive number"),
+    (["--model-roller", "x"], "roller sizes"),
+    (["--model-roller", "-2"], "roller sizes"),
+    (["--model-parachutes", "5"], "not in the range"),
+    (["--model-currents", "0.5"], "at least two"),
+    (["--model-currents", "1:0:0.1"], "stop >= start"),
+])
+def test_model_options_bad_values_exit_2(runner, case, extra, msg):
+    r = runner.invoke(cli, _args(case, "bad", "--shore-normal-deg", "90", *extra))
+    assert r.exit_code == 2, r.output
+    assert msg in r.output and "Traceback" not in r.output
+    assert not (case["dir"] / "bad" / "validation.json").exists()

@@ -66,6 +66,9 @@ __all__ = [
     "interp_adcp",
     "regression_stats",
     "validate",
+    "model_currents_for",
+    "model_prediction",
+    "compare_with_model",
 ]
 
 log = logging.getLogger(__name__)
@@ -709,3 +712,146 @@ def validate(
         "time_overlap": [_fmt_t(max(a0, d0)), _fmt_t(min(a1, d1))],
     }
     return ValidationResult(pairs=pairs, passes=passes, stats=stats, info=info)
+
+
+def model_currents_for(adcp_cross_m_s, n: int = 7) -> list[float]:
+    """Currents to simulate for a validation: the measured cross-shore range, m/s.
+
+    ``n`` evenly spaced currents from the smallest to the largest measured
+    cross-shore ADCP velocity (rounded outwards to 0.05 m/s), at least 0.5 m/s
+    wide around their mean so the fitted gradient is not dominated by the
+    simulator's rounding-level noise.
+
+    Examples
+    --------
+    >>> model_currents_for([-0.12, 0.31], n=3)
+    [-0.15, 0.1, 0.35]
+    >>> model_currents_for([0.1, 0.12], n=3)
+    [-0.15, 0.1, 0.35]
+    """
+    x = np.asarray(adcp_cross_m_s, float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        raise ValueError("no finite cross-shore ADCP velocity to take the model's currents from")
+    lo, hi = float(np.floor(x.min() / 0.05) * 0.05), float(np.ceil(x.max() / 0.05) * 0.05)
+    if hi - lo < 0.5:
+        mid = round(float(x.mean()) / 0.05) * 0.05
+        lo, hi = mid - 0.25, mid + 0.25
+    return [round(float(v), 10) for v in np.linspace(lo, hi, max(int(n), 2))]
+
+
+def model_prediction(
+    *,
+    wave_height_m: float,
+    wave_period_s: float,
+    currents_m_s,
+    depth_m: float | None = None,
+    breaking_ratio: float = 0.6,
+    roller_c=(2.0, 4.0, 6.0),
+    n_parachutes: int = 2,
+    config=None,
+    workers: int | None = None,
+) -> dict:
+    """The simulator's predicted cross-shore regression ``drifter = M U + I`` for a day.
+
+    The paper (section 5) sets its measured Table 2 gradients beside the model
+    ("this agrees well with the modelling results for the longer period
+    waves").  This runs :func:`driftproc.sim.bias.bias_from_conditions` for
+    each roller size (the roller area is a free parameter of the model, so
+    its range is the model's uncertainty for a day of unknown breaking) and
+    reports the central value with two intervals.
+
+    Parameters
+    ----------
+    wave_height_m, wave_period_s : float
+        The day's wave height (m) and period (s).
+    currents_m_s : sequence of float
+        Cross-shore currents to simulate, m/s (see :func:`model_currents_for`).
+    depth_m : float, optional
+        Mean depth at the ADCP, m (default ``H / breaking_ratio``).
+    breaking_ratio : float
+    roller_c : sequence of float
+        Roller sizes; the middle one (median) gives the central M, I.
+    n_parachutes : int
+        The assembly deployed (0-3).
+    config : driftproc.sim.sweep.SimConfig, optional
+    workers : int, optional
+
+    Returns
+    -------
+    dict
+        ``M, I`` (central roller), ``M_fit_ci, I_fit_ci`` (95 % intervals of
+        the straight-line fit to the simulated E(U)), ``M_roller_range,
+        I_roller_range`` (min/max over ``roller_c``), ``by_roller`` (M, I per
+        c), ``per_current`` (``current_ms, error_ms`` of the central roller),
+        the conditions and ``component = "cross_shore"``.  The model is 2-D
+        (waves normal to the shore), so it predicts the cross-shore component
+        only.
+    """
+    from driftproc.sim.bias import bias_from_conditions
+    from driftproc.sim.stability import stability_line
+
+    cs = sorted(float(c) for c in roller_c)
+    if not cs:
+        raise ValueError("give at least one roller size")
+    central = cs[len(cs) // 2]
+    fits = {}
+    for c in cs:
+        fits[c] = bias_from_conditions(
+            height_m=wave_height_m, period_s=wave_period_s, roller_c=c, n_parachutes=n_parachutes,
+            currents_m_s=currents_m_s, depth_m=depth_m, breaking_ratio=breaking_ratio, config=config,
+            workers=workers,
+        )
+    b = fits[central]
+    Ms = [f.M for f in fits.values()]
+    Is = [f.I for f in fits.values()]
+    return {
+        "component": "cross_shore",
+        "M": b.M, "I": b.I, "M_fit_ci": b.M_ci, "I_fit_ci": b.I_ci,
+        "M_roller_range": [min(Ms), max(Ms)], "I_roller_range": [min(Is), max(Is)],
+        "roller_c": central, "roller_c_range": cs,
+        "by_roller": [{"roller_c": c, "M": f.M, "I": f.I} for c, f in fits.items()],
+        "wave_height_m": float(wave_height_m), "wave_period_s": float(wave_period_s),
+        "depth_m": b.conditions["depth_m"], "n_parachutes": int(n_parachutes),
+        "per_current": [{"current_ms": p["current_ms"], "error_ms": p["error_ms"]} for p in b.to_dict()["per_current"]],
+        "stability": stability_line(pd.concat([f.runs for f in fits.values()], ignore_index=True), config),
+    }
+
+
+def compare_with_model(measured: dict, model: dict) -> dict:
+    """Is the predicted M (I) inside the measured interval, and the measured inside the model's?
+
+    Parameters
+    ----------
+    measured : dict
+        :func:`regression_stats` of the cross-shore component (``M, I, M_ci, I_ci``).
+    model : dict
+        :func:`model_prediction`.
+
+    Returns
+    -------
+    dict
+        ``M_difference`` (measured minus model), ``I_difference``, and booleans
+        ``model_M_in_measured_ci``, ``model_I_in_measured_ci``,
+        ``measured_M_in_model_roller_range``, ``measured_I_in_model_roller_range``.
+
+    Examples
+    --------
+    >>> c = compare_with_model({"M": 0.9, "I": 0.02, "M_ci": [0.8, 1.0], "I_ci": [0.0, 0.04]},
+    ...                        {"M": 0.95, "I": 0.05, "M_roller_range": [0.93, 0.97],
+    ...                         "I_roller_range": [0.04, 0.06]})
+    >>> c["model_M_in_measured_ci"], c["model_I_in_measured_ci"], round(c["M_difference"], 2)
+    (True, False, -0.05)
+    """
+    def inside(v, lohi):
+        lo, hi = lohi
+        return bool(np.isfinite(lo) and np.isfinite(hi) and lo <= v <= hi)
+
+    return {
+        "M_difference": float(measured["M"] - model["M"]),
+        "I_difference": float(measured["I"] - model["I"]),
+        "model_M_in_measured_ci": inside(model["M"], measured["M_ci"]),
+        "model_I_in_measured_ci": inside(model["I"], measured["I_ci"]),
+        "measured_M_in_model_roller_range": inside(measured["M"], model["M_roller_range"]),
+        "measured_I_in_model_roller_range": inside(measured["I"], model["I_roller_range"]),
+    }

@@ -455,7 +455,9 @@ def sensitivity(outdir, overwrite, variant_names, combinations, full, workers, p
     bar = _progress_bar(progress, study_size(chosen, spec), "sensitivity")
     t0 = time.perf_counter()
     try:
-        res, scores = run_study(chosen, spec, workers=workers, progress=bar.update if bar is not None else None)
+        res, scores = run_study(chosen, spec, workers=workers, progress=bar.update if bar is not None else None,
+                                on_variant=lambda v, s: log.info("%s: %s (%d/7)", v.name, _marks(s),
+                                                                 int(s.passed.sum())))
     finally:
         if bar is not None:
             bar.close()
@@ -470,10 +472,14 @@ def sensitivity(outdir, overwrite, variant_names, combinations, full, workers, p
     click.echo(f"{len(chosen)} variants, {len(res)} simulations in {elapsed:.0f} s; default passes {ndef} of 7 findings")
     for v in chosen:
         s = scores[scores.variant == v.name]
-        click.echo(f"  {v.name:38s} {''.join(f.finding if p else '..' for f, p in zip(s.itertuples(), s.passed))}"
-                   f"  ({int(s.passed.sum())}/7)")
+        click.echo(f"  {v.name:38s} {_marks(s)}  ({int(s.passed.sum())}/7)")
     click.echo(f"results: {outdir / 'sensitivity.parquet'}; table: {outdir / 'findings.md'}; "
                f"figure: {outdir / 'sensitivity.png'}")
+
+
+def _marks(scores) -> str:
+    """'F1 F2 .. ..' style verdicts of one variant."""
+    return " ".join(f if p else ".." for f, p in zip(scores.finding, scores.passed))
 
 
 # --------------------------------------------------------------------------- animate

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import click
 
-from driftproc.cli.options import config_opt, handle_errors, overwrite_opt
+from driftproc.cli.options import config_opt, handle_errors, overwrite_opt, positive
 
 log = logging.getLogger(__name__)
 
@@ -107,6 +107,27 @@ def format_table(stats: dict) -> str:
     return "\n".join(lines)
 
 
+def _rollers(ctx, param, value):
+    try:
+        out = [float(v) for v in str(value).split(",") if v.strip()]
+    except ValueError:
+        raise click.BadParameter(f"must be comma-separated roller sizes c >= 0, got {value!r}") from None
+    if not out or any(not (math.isfinite(v) and v >= 0) for v in out):
+        raise click.BadParameter(f"must be comma-separated roller sizes c >= 0, got {value!r}")
+    return out
+
+
+def _model_currents(ctx, param, value):
+    if value is None:
+        return None
+    from driftproc.sim.bias import parse_currents
+
+    try:
+        return parse_currents(str(value))
+    except ValueError as e:
+        raise click.BadParameter(str(e)) from None
+
+
 @click.command(name="validate")
 @click.option("--drifters", required=True, type=click.Path(exists=True, dir_okay=False),
               help="Velocity stage file from `driftproc velocity`.")
@@ -158,6 +179,23 @@ def format_table(stats: dict) -> str:
 @click.option("--min-pairs", type=int, default=3, show_default=True, help="Fewest pairs for the statistics.")
 @click.option("--bootstrap", type=int, default=0, show_default=True, help="Bootstrap resamples (0: none).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Bootstrap seed.")
+@click.option("--wave-height-m", type=float, default=None, callback=positive,
+              help="The day's wave height, m: put the simulator's predicted cross-shore M and I beside the "
+                   "measured ones (needs --wave-period-s).")
+@click.option("--wave-period-s", type=float, default=None, callback=positive,
+              help="The day's wave period, s (with --wave-height-m).")
+@click.option("--water-depth-m", type=float, default=None, callback=positive,
+              help="Mean depth for the model, m [default: wave height / 0.6, the paper's breaking criterion].")
+@click.option("--model-roller", default="2,4,6", show_default=True, callback=_rollers,
+              help="Roller sizes c for the model, comma-separated: the middle one gives M and I, the "
+                   "range their spread.")
+@click.option("--model-parachutes", type=click.IntRange(0, 3), default=2, show_default=True,
+              help="Parachutes of the deployed assembly, for the model.")
+@click.option("--model-assembly", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="Assembly TOML for the model [default: configs/assembly.toml values].")
+@click.option("--model-currents", default=None, callback=_model_currents,
+              help="Currents for the model, m/s: 'start:stop:step' or 'a,b,c' [default: 7 spanning the "
+                   "measured cross-shore ADCP velocities].")
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON instead of the table.")
 @click.option("-o", "--output", required=True, type=click.Path(file_okay=False),
               help="Output folder (validation.json, pairs.csv, fig10.png).")
@@ -170,8 +208,9 @@ def validate(ctx, drifters, adcp, adcp_position, shore_normal_deg, max_distance_
              pressure_offset_dbar, beam_angle_deg, min_valid_cells, min_correlation_pct, time_offset_s,
              bad_intervals,
              csv_east_prefix, csv_north_prefix, cell_size_m, blanking_m, cutoff_hz, order,
-             filter_adcp, max_adcp_gap_s, use_edge_samples, min_pairs, bootstrap, seed, as_json,
-             output, config, overwrite):
+             filter_adcp, max_adcp_gap_s, use_edge_samples, min_pairs, bootstrap, seed,
+             wave_height_m, wave_period_s, water_depth_m, model_roller, model_parachutes, model_assembly,
+             model_currents, as_json, output, config, overwrite):
     """Compare drifter velocities with a bottom-mounted ADCP (Table 2, Fig. 10).
 
     Each pass of a drifter by the ADCP gives one pair at the moment of closest
@@ -186,6 +225,8 @@ def validate(ctx, drifters, adcp, adcp_position, shore_normal_deg, max_distance_
 
     if bootstrap < 0:
         raise click.BadParameter(f"{bootstrap!r}: must be 0 or more", param_hint="--bootstrap")
+    if (wave_height_m is None) != (wave_period_s is None):
+        raise click.UsageError("give both --wave-height-m and --wave-period-s for the model, or neither")
     outdir = Path(output)
     if outdir.exists() and not outdir.is_dir():
         raise OutputError(f"{outdir} exists and is not a folder")
@@ -241,6 +282,14 @@ def validate(ctx, drifters, adcp, adcp_position, shore_normal_deg, max_distance_
         "use_edge_samples": use_edge_samples, "min_pairs": min_pairs, "bootstrap": bootstrap,
         "seed": seed,
     }
+    model = None
+    if wave_height_m is not None:
+        model = _model_beside(res, wave_height_m, wave_period_s, water_depth_m, model_roller, model_parachutes,
+                              model_assembly, model_currents)
+        params.update({"wave_height_m": wave_height_m, "wave_period_s": wave_period_s,
+                       "water_depth_m": water_depth_m, "model_roller": model_roller,
+                       "model_parachutes": model_parachutes, "model_assembly": model_assembly,
+                       "model_currents": model_currents})
     adcp_meta = {k: v for k, v in prof.meta.items() if k != "parts"}
     report = {
         **res.stats,
@@ -248,6 +297,7 @@ def validate(ctx, drifters, adcp, adcp_position, shore_normal_deg, max_distance_
         "adcp": adcp_meta,
         "drifter_stages": meta.stages,
         "crs_epsg": int(meta.crs_epsg),
+        **({"model": model} if model is not None else {}),
         "provenance": provenance_record(
             "validate", params, inputs=[drifters, *prof.meta.get("source", adcp)],
             summary={"n_pairs": res.info["n_pairs"], "n_passes": res.info["n_passes"]},
@@ -260,7 +310,7 @@ def validate(ctx, drifters, adcp, adcp_position, shore_normal_deg, max_distance_
     pairs["time"] = pairs["time"].dt.strftime("%Y-%m-%dT%H:%M:%S.%fZ") if hasattr(pairs["time"], "dt") else pairs["time"]
     atomic_write(outdir / "pairs.csv", lambda f: pairs.to_csv(f, index=False, float_format="%.6f"), mode="w")
     plot_validation(res.pairs, res.stats, outdir / "fig10.png",
-                    title=f"{res.info['n_pairs']} pairs, closest approach < {max_distance_m:g} m")
+                    title=f"{res.info['n_pairs']} pairs, closest approach < {max_distance_m:g} m", model=model)
     if as_json:
         click.echo(text)
     else:
@@ -276,7 +326,46 @@ def validate(ctx, drifters, adcp, adcp_position, shore_normal_deg, max_distance_
             f"({air.get('before', {}).get('n', 0)} in air before, {air.get('after', {}).get('n', 0)} after); "
             f"filter: {'%g Hz, order %d' % (cutoff, order_) if i['adcp_filter'].get('filtered') else 'none'}"
         )
+        if model is not None:
+            click.echo(format_model(res.stats["cross_shore"], model))
         click.echo(f"wrote {outdir / 'validation.json'}, {outdir / 'pairs.csv'}, {outdir / 'fig10.png'}")
+
+
+def _model_beside(res, height_m, period_s, depth_m, rollers, n_parachutes, assembly, currents) -> dict:
+    """The simulator's cross-shore M, I for the day and how they compare with the measured ones."""
+    from driftproc.analysis.validation import compare_with_model, model_currents_for, model_prediction
+    from driftproc.sim.sweep import load_sim_config
+
+    if currents is None:
+        currents = model_currents_for(res.pairs["cross_adcp"].to_numpy(float))
+    if depth_m is None:
+        log.info("model depth %.3g m from the breaking criterion H = 0.6 h", height_m / 0.6)
+    cfg = load_sim_config(assembly)
+    model = model_prediction(wave_height_m=height_m, wave_period_s=period_s, currents_m_s=currents,
+                             depth_m=depth_m, roller_c=rollers, n_parachutes=n_parachutes, config=cfg)
+    model["comparison"] = compare_with_model(res.stats["cross_shore"], model)
+    model["assembly_file"] = str(assembly) if assembly else None
+    log.info("%s", model["stability"])
+    return model
+
+
+def format_model(measured: dict, model: dict) -> str:
+    """Measured cross-shore M, I beside the simulator's, with their intervals."""
+    conf = measured.get("confidence", 0.95)
+    lo_m, hi_m = model["M_roller_range"]
+    lo_i, hi_i = model["I_roller_range"]
+    c = model["comparison"]
+    return "\n".join([
+        f"Model (simulator, H = {model['wave_height_m']:g} m, T = {model['wave_period_s']:g} s, "
+        f"h = {model['depth_m']:.3g} m, {model['n_parachutes']} parachute(s), roller c = {model['roller_c']:g}, "
+        f"range {', '.join(f'{r:g}' for r in model['roller_c_range'])}), cross-shore:",
+        f"  M measured {measured['M']:.2f} [{measured['M_ci'][0]:.2f}, {measured['M_ci'][1]:.2f}] ({100 * conf:g} %)"
+        f"   model {model['M']:.2f} (rollers {lo_m:.2f} to {hi_m:.2f})"
+        f"{'   model inside the measured interval' if c['model_M_in_measured_ci'] else ''}",
+        f"  I measured {measured['I']:+.2f} [{measured['I_ci'][0]:+.2f}, {measured['I_ci'][1]:+.2f}] m/s"
+        f"   model {model['I']:+.2f} (rollers {lo_i:+.2f} to {hi_i:+.2f}) m/s"
+        f"{'   model inside the measured interval' if c['model_I_in_measured_ci'] else ''}",
+    ])
 
 
 def _clean(v):

@@ -280,14 +280,16 @@ def _f4(df, cfg):
     mean_off = float(off.error_ms.mean())
     cs = sorted(off.roller_c.unique())
     by_c = off.groupby("roller_c").error_ms.mean()
-    more = bool(by_c[cs[-1]] < by_c[cs[0]] - 0.02) if len(cs) > 1 else False
-    long = d[d.period_s >= 10]
-    signs = _mean_over(long, ["height_m", "roller_c", "n_parachutes"])
-    balance = signs.groupby(["height_m", "n_parachutes"]).error_ms.agg(lambda e: np.all(e > 0) or np.all(e < 0))
-    same = bool(balance.all()) if len(balance) else True
+    if len(cs) < 2:
+        return False, mean_off, "needs two roller sizes"
+    short_effect = float(by_c[cs[0]] - by_c[cs[-1]])   # > 0: larger rollers push offshore
+    long = _mean_over(d[d.period_s >= 10], ["height_m", "roller_c", "n_parachutes"])
+    long_c = long.pivot_table(index=["height_m", "n_parachutes"], columns="roller_c", values="error_ms")
+    long_effect = float((long_c[cs[-1]] - long_c[cs[0]]).abs().mean()) if len(long_c) else 0.0
+    ok = mean_off < 0 and short_effect > 0.02 and long_effect < short_effect
     detail = (f"T=5 s, U<=-0.5: mean {mean_off:+.3f} m/s; by c " + ", ".join(f"{by_c[c]:+.3f}" for c in cs)
-              + f"; T=10 s sign unchanged by c: {same}")
-    return bool(mean_off < 0 and more and same), mean_off, detail
+              + f"; |effect of c| at T=10 s {long_effect:.3f} m/s")
+    return bool(ok), mean_off, detail
 
 
 def _f5(df, cfg):
@@ -356,7 +358,8 @@ FINDINGS: list[Finding] = [
             "long period waves, but larger rollers dramatically increase the undertow effect for short period "
             "waves with offshore current.",
             "T = 5 s, U <= -0.5 m/s, 1-3 parachutes, H <= 1 m: mean error < 0, and lower by > 0.02 m/s at the "
-            "largest c than the smallest; T = 10 s: the sign of each assembly's mean error does not change with c",
+            "largest c than the smallest; at T = 10 s the mean |change| of an assembly's mean error from the smallest to the "
+            "largest c is smaller than that drop",
             _f4),
     Finding("F5", "good with the right parachutes, except strong offshore current in short waves",
             "For waves of 1 m or less, the model indicates quite a good correspondence ... if the right number of "
@@ -411,6 +414,7 @@ def run_study(
     chunk_size: int = 8,
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
+    on_variant: Callable[[Variant, pd.DataFrame], None] | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Run ``spec`` under every variant and score each against the findings.
 
@@ -423,6 +427,8 @@ def run_study(
         Configuration the overrides apply to (default: the paper defaults).
     chunk_size, workers, progress
         As :func:`~driftproc.sim.sweep.run_sweep`.
+    on_variant : callable, optional
+        Called with each variant and its scores when it is done.
 
     Returns
     -------
@@ -444,6 +450,8 @@ def run_study(
         s.insert(0, "choice", v.choice)
         s.insert(0, "variant", v.name)
         scores.append(s)
+        if on_variant is not None:
+            on_variant(v, s)
     return pd.concat(res_all, ignore_index=True), pd.concat(scores, ignore_index=True)
 
 
