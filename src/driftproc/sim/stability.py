@@ -115,10 +115,10 @@ def classify_runs(results: pd.DataFrame, config: SimConfig | None = None) -> pd.
     for r, dl in zip(results.itertuples(index=False), lim):
         if r.blew_up or not np.isfinite(r.drift_ms):
             status.append("blew_up")
-            reason.append(f"non-finite state (tether strain {r.max_tether_strain:.2f}, dt {r.dt_s * 1e3:.2g} ms)")
+            reason.append(f"non-finite state (tether strain {r.max_tether_strain:.3g}, dt {r.dt_s * 1e3:.3g} ms)")
         elif r.max_tether_strain > MAX_STRAIN:
             status.append("blew_up")
-            reason.append(f"tether strain {r.max_tether_strain:.2f} > {MAX_STRAIN}")
+            reason.append(f"tether strain {r.max_tether_strain:.3g} > {MAX_STRAIN}")
         elif np.isfinite(dl) and r.dt_s * STIFF_MARGIN > dl:
             status.append("stiff")
             reason.append(f"dt {r.dt_s * 1e3:.2g} ms near the RK4 tether limit {dl * 1e3:.2g} ms "
@@ -159,10 +159,10 @@ def stability_line(results: pd.DataFrame, config: SimConfig | None = None) -> st
                                          if len(bad) else ""))
     st = df[df.status == "stiff"]
     bits.append(f"{len(st)} near the RK4 limit" + (f" ({_cases(st)})" if len(st) else ""))
-    cap = df[results.captured.astype(bool).to_numpy()]
+    cap = df[results.captured.astype(bool).to_numpy() & (df.status != "blew_up").to_numpy()]
     bits.append(f"{len(cap)} captured by the roller" + (f" ({_cases(cap)}; averaged to the time cap)"
                                                         if len(cap) else ""))
-    lim = df.dt_limit_s[np.isfinite(df.dt_limit_s)]
+    lim = df.dt_limit_s[np.isfinite(df.dt_limit_s) & (df.status != "blew_up")]
     if len(lim):
         i = lim.idxmin()
         bits.append(f"smallest margin dt limit/dt {lim[i] / df.dt_s[i]:.2f} "
