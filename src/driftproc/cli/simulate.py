@@ -411,7 +411,7 @@ def bias(height_m, period_s, depth_m, breaking_ratio, roller_c, n_parachutes, as
               help="Also run the combinations of choices (with no --variant).")
 @click.option("--full", is_flag=True, default=False,
               help="The full Table 1 sweep for every variant (slow) instead of the reduced study sweep "
-                   "(c = 2, 6; U = -1, -0.5, 0, 0.5, 1 m/s).")
+                   "(c = 2, 6; U = -1, 0, 1 m/s: 132 of 594 simulations).")
 @click.option("--workers", type=click.IntRange(1, None), default=None, help="Threads [default: CPU count].")
 @click.option("--progress/--no-progress", default=None,
               help="Progress bar on stderr [default: only when stderr is a terminal and not -q].")

@@ -126,8 +126,9 @@ COMBINATIONS: dict[str, Variant] = dict([
        "mid-depth undertow with twice the drag"),
 ])
 
-#: the reduced Table 1 sweep of the study: the extreme rollers and five currents
-STUDY_SWEEP = SweepSpec(roller_c=(2.0, 6.0), currents_ms=(-1.0, -0.5, 0.0, 0.5, 1.0))
+#: the reduced Table 1 sweep of the study: every H, T and assembly, the extreme rollers and three
+#: currents (132 of the 594 simulations, about a quarter of the CPU time)
+STUDY_SWEEP = SweepSpec(roller_c=(2.0, 6.0), currents_ms=(-1.0, 0.0, 1.0))
 
 
 def apply_overrides(config: SimConfig, overrides: dict) -> SimConfig:
@@ -274,7 +275,7 @@ def _f3(df, cfg):
 
 def _f4(df, cfg):
     d = df[(df.n_parachutes >= 1) & (df.height_m <= 1.0)]
-    off = d[(d.period_s < 10) & (d.current_ms <= -0.5)]
+    off = d[(d.period_s < 10) & (d.current_ms <= -0.5)]  # U = -1 in the study sweep, -1 to -0.5 in Table 1
     if off.empty:
         return False, np.nan, "no cells"
     mean_off = float(off.error_ms.mean())
