@@ -116,3 +116,13 @@ def test_bias_bad_options_exit_2(runner, args, msg):
     assert msg in r.output
     assert "Traceback" not in r.output
     assert sum(line.startswith("Error:") for line in r.output.splitlines()) == 1
+
+
+def test_assembly_deeper_than_the_water_is_warned(runner):
+    r = runner.invoke(simulate, ["bias", "--height", "0", "--period", "5", "--depth", "0.8", "--parachutes", "2",
+                                 "--currents", "0,0.5", "--json"])
+    assert r.exit_code == 0, r.output
+    import json as _json
+
+    d = _json.loads(r.output.strip().splitlines()[-1])
+    assert d["assembly_depth_m"] > 0.8 and "deeper than the water" in d["warnings"][0]

@@ -803,6 +803,8 @@ def model_prediction(
             workers=workers,
         )
     b = fits[central]
+    for w in b.conditions["warnings"]:
+        log.warning("model: %s", w)
     Ms = [f.M for f in fits.values()]
     Is = [f.I for f in fits.values()]
     return {
@@ -813,6 +815,7 @@ def model_prediction(
         "by_roller": [{"roller_c": c, "M": f.M, "I": f.I} for c, f in fits.items()],
         "wave_height_m": float(wave_height_m), "wave_period_s": float(wave_period_s),
         "depth_m": b.conditions["depth_m"], "n_parachutes": int(n_parachutes),
+        "assembly_depth_m": b.conditions["assembly_depth_m"], "warnings": b.conditions["warnings"],
         "per_current": [{"current_ms": p["current_ms"], "error_ms": p["error_ms"]} for p in b.to_dict()["per_current"]],
         "stability": stability_line(pd.concat([f.runs for f in fits.values()], ignore_index=True), config),
     }

@@ -380,6 +380,8 @@ def bias(height_m, period_s, depth_m, breaking_ratio, roller_c, n_parachutes, as
                              currents_m_s=currents, depth_m=depth_m, breaking_ratio=breaking_ratio,
                              release_phases=release_phases, config=cfg, workers=workers)
     elapsed = time.perf_counter() - t0
+    for w in b.conditions["warnings"]:
+        log.warning("%s", w)
     line = stability_line(b.runs, cfg)
     d = b.to_dict()
     d["stability"] = line

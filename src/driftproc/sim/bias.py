@@ -253,8 +253,15 @@ def bias_from_conditions(
         raise ValueError(f"only {int(ok.sum())} of {len(table)} currents gave a finite drift velocity "
                          "(the integration blew up); try a smaller dt")
     fit = line_fit(table.current_ms[ok], table.drifter_velocity_ms[ok], confidence=confidence)
+    from driftproc.sim.bodies import assembly_depth
+
+    reach = assembly_depth((config or SimConfig()).assembly, int(n_parachutes))
+    warnings = []
+    if reach > depth_m:
+        warnings.append(f"the assembly reaches {reach:.2f} m below the surface, deeper than the water "
+                        f"({depth_m:.2f} m): the bed is not modelled (Table 1 skips such cases)")
     conditions = {"height_m": float(height_m), "period_s": float(period_s), "depth_m": float(depth_m),
                   "roller_c": float(roller_c), "n_parachutes": int(n_parachutes),
-                  "release_phases": phases}
+                  "release_phases": phases, "assembly_depth_m": reach, "warnings": warnings}
     return BiasResult(fit["M"], fit["I"], fit["M_ci"], fit["I_ci"], fit["r2"], fit["rms_residual_ms"],
                       table, conditions, runs)

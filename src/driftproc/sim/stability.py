@@ -166,6 +166,7 @@ def stability_line(results: pd.DataFrame, config: SimConfig | None = None) -> st
     if len(lim):
         i = lim.idxmin()
         bits.append(f"smallest margin dt limit/dt {lim[i] / df.dt_s[i]:.2f} "
-                    f"(H={df.height_m[i]:g} m, {int(df.n_parachutes[i])} parachutes, "
+                    f"(H={df.height_m[i]:g} m, {int(df.n_parachutes[i])} parachute"
+                    f"{'' if int(df.n_parachutes[i]) == 1 else 's'}, "
                     f"strain {df.max_tether_strain[i]:.2f})")
     return "stability: " + "; ".join(bits)
