@@ -127,3 +127,11 @@ def test_cli_bad_variant_exit_2(runner, tmp_path):
     assert r.exit_code == 2 and "unknown variant" in r.output and "Traceback" not in r.output
     r = runner.invoke(simulate, ["sensitivity", "-o", str(tmp_path), "--workers", "0"])
     assert r.exit_code == 2 and "not in the range" in r.output
+
+
+def test_a_variant_without_a_wave_for_some_cases_is_scored_without_them():
+    # the square-root celerity has no cnoidal solution for H = 2 m, T = 5 s against a 1 m/s current
+    spec = SweepSpec(heights_m=(2.0,), periods_s=(5.0,), roller_c=(2.0,), parachutes=(3,), currents_ms=(-1.0,))
+    res, sc = run_study([VARIANTS["celerity=sqrt"]], spec, workers=1)
+    assert len(res) == 1 and res.no_wave.iloc[0] and np.isnan(res.error_ms.iloc[0])
+    assert len(sc) == len(FINDINGS)

@@ -110,20 +110,22 @@ VARIANTS: dict[str, Variant] = dict([
     _v("points=20", "control points", {"elements.n_points": 20}, "20 control points per element (totals kept)"),
 ])
 
-#: combinations of the choices that move findings in the one-at-a-time study
+#: combinations, chosen after the one-at-a-time study: the choices that moved a finding there
+#: (drag, roller size: F3, F6) together, and the strongest undertow at drogue depth (mid-depth
+#: profile with a large roller or strong drag), the physical candidate for F4 and F5
 COMBINATIONS: dict[str, Variant] = dict([
-    _v("divisor=2+undertow=no-slip", "combination",
-       {"flow.roller_area_divisor": 2.0, "flow.undertow_curvature": -6.0},
-       "a larger roller (more flux to return) with the undertow at mid-depth, where the drogues are"),
     _v("divisor=1+undertow=no-slip", "combination",
        {"flow.roller_area_divisor": 1.0, "flow.undertow_curvature": -6.0},
-       "the largest roller reading with the mid-depth undertow"),
-    _v("undertow=no-slip+tether=0.05", "combination",
-       {"flow.undertow_curvature": -6.0, "assembly.tether_m": 0.05},
-       "mid-depth undertow with a shorter assembly"),
+       "the largest roller (most flux to return) with the undertow strongest at mid-depth, where the drogues are"),
     _v("undertow=no-slip+drag=per-point-n20", "combination",
        {"flow.undertow_curvature": -6.0, "elements.drag_scale": 2.0},
-       "mid-depth undertow with twice the drag"),
+       "the mid-depth undertow with drogues coupled twice as strongly to the water"),
+    _v("divisor=8+drag=per-element", "combination",
+       {"flow.roller_area_divisor": 8.0, "elements.drag_scale": 0.1},
+       "small rollers and the printed coefficients as element totals (F3 and F6 moved one at a time)"),
+    _v("drag=per-element+undertow=no-slip", "combination",
+       {"elements.drag_scale": 0.1, "flow.undertow_curvature": -6.0},
+       "weak drag with the mid-depth undertow"),
 ])
 
 #: the reduced Table 1 sweep of the study: every H, T and assembly, the extreme rollers and three
@@ -434,7 +436,10 @@ def run_study(
     Returns
     -------
     results : DataFrame
-        All runs with a ``variant`` column.
+        All runs with a ``variant`` column; rows whose wave has no cnoidal
+        solution under a variant (e.g. the square-root celerity for H = 2 m,
+        T = 5 s against 1 m/s) have ``no_wave`` true and a NaN error, and the
+        findings are scored without them.
     scores : DataFrame
         One row per (variant, finding): ``variant, choice, finding, passed,
         value, detail``.
@@ -444,7 +449,15 @@ def run_study(
     for v in variants:
         cfg = apply_overrides(base, v.overrides)
         params = sweep_table(spec, cfg)
-        res = run_sweep(params, cfg, chunk_size=chunk_size, workers=workers, progress=progress)
+        solvable = _solvable(params, cfg)
+        res = run_sweep(params[solvable], cfg, chunk_size=chunk_size, workers=workers, progress=progress)
+        res["no_wave"] = False
+        if not solvable.all():
+            skipped = params[~solvable].assign(drift_ms=np.nan, error_ms=np.nan, captured=False, blew_up=False,
+                                               no_wave=True)
+            res = pd.concat([res, skipped], ignore_index=True).sort_values("sim_id", ignore_index=True)
+            if progress is not None:
+                progress(int((~solvable).sum()))
         res.insert(0, "variant", v.name)
         res_all.append(res)
         s = score_findings(res, cfg)
@@ -454,6 +467,25 @@ def run_study(
         if on_variant is not None:
             on_variant(v, s)
     return pd.concat(res_all, ignore_index=True), pd.concat(scores, ignore_index=True)
+
+
+def _solvable(params: pd.DataFrame, cfg: SimConfig) -> np.ndarray:
+    """Rows whose wave exists under ``cfg`` (a variant may have no cnoidal solution for some)."""
+    from driftproc.sim.waves import solve_cnoidal
+
+    if cfg.flow.wave_theory != "cnoidal":
+        return np.ones(len(params), bool)
+    ok = {}
+    for key in set(zip(params.height_m, params.period_s, params.depth_m, params.current_ms)):
+        H, T, h, U = key
+        try:
+            if H > 0:
+                solve_cnoidal(H, T, h, current_ms=U, period_frame=cfg.flow.period_frame, celerity=cfg.flow.celerity,
+                              g=cfg.assembly.g)
+            ok[key] = True
+        except ValueError:
+            ok[key] = False
+    return np.array([ok[k] for k in zip(params.height_m, params.period_s, params.depth_m, params.current_ms)])
 
 
 def study_size(variants: list[Variant], spec: SweepSpec = STUDY_SWEEP, base: SimConfig | None = None) -> int:
