@@ -28,8 +28,7 @@ import numpy as np
 
 def _numpy_field(wp, tab, x, z, t):
     """The flow of :func:`driftproc.sim.flow.field_point`, numpy-vectorised over (S, P) points."""
-    from driftproc.sim.flow import (W_C, W_C0, W_CE, W_DEPTH, W_ETAT, W_HT, W_L, W_S0, W_S1, W_S2, W_U,
-                                    W_VS)
+    from driftproc.sim.flow import W_C, W_C0, W_CE, W_DEPTH, W_ETAT, W_HT, W_L, W_S0, W_S1, W_S2, W_U, W_VS
 
     S, M = tab.shape[0], tab.shape[2]
     col = lambda k: wp[:, k][:, None]  # noqa: E731
@@ -67,8 +66,7 @@ def main(argv=None):
     ap.add_argument("--chunk-size", type=int, default=8)
     args = ap.parse_args(argv)
 
-    from driftproc.sim.sweep import (SimConfig, SweepSpec, _batch_arrays, run_chunk, run_sweep, simulate_one,
-                                     sweep_table)
+    from driftproc.sim.sweep import SimConfig, SweepSpec, _batch_arrays, run_chunk, run_sweep, simulate_one, sweep_table
 
     spec = SweepSpec()
     params = sweep_table(spec)

@@ -62,7 +62,7 @@ def track(drifter, t_close, offset, heading_deg, *, half=90, speed=0.5, segment=
     return pd.DataFrame({"drifter": drifter, "t": t, "easting": e, "northing": n, "segment": np.int32(segment)})
 
 
-def with_velocity(df, *, M=(0.85, 0.94), I=(-0.02, 0.02), noise=0.0, seed=0):
+def with_velocity(df, *, M=(0.85, 0.94), I=(-0.02, 0.02), noise=0.0, seed=0):  # noqa: E741
     """Drifter velocity = M * (filtered ADCP component) + I (+ noise), rotated back to east/north."""
     rng = np.random.default_rng(seed)
     ua, va = adcp_current(df["t"].to_numpy())
@@ -96,7 +96,7 @@ def many_passes():
 def test_known_relation_recovered_within_cis(many_passes, adcp):
     res = validate(many_passes, adcp, adcp_e=E0, adcp_n=N0, shore_normal_deg=SHORE, bootstrap=400, seed=3)
     assert len(res.pairs) == 40
-    for key, M, I in (("cross_shore", 0.85, -0.02), ("longshore", 0.94, 0.02)):
+    for key, M, I in (("cross_shore", 0.85, -0.02), ("longshore", 0.94, 0.02)):  # noqa: E741
         s = res.stats[key]
         assert s["M_ci"][0] < M < s["M_ci"][1], (key, s["M"], s["M_ci"])
         assert s["I_ci"][0] < I < s["I_ci"][1], (key, s["I"], s["I_ci"])
@@ -144,9 +144,9 @@ def test_statistics_equal_scipy_on_the_pairs(many_passes, adcp):
 def test_components_are_the_frame_rotation(many_passes, adcp):
     res = validate(many_passes, adcp, adcp_e=E0, adcp_n=N0, shore_normal_deg=SHORE)
     p = res.pairs
-    c, l = velocity_to_local(p["u_drifter"], p["v_drifter"], shore_normal_deg=SHORE)
+    c, lng = velocity_to_local(p["u_drifter"], p["v_drifter"], shore_normal_deg=SHORE)
     np.testing.assert_allclose(p["cross_drifter"], c, atol=1e-15)
-    np.testing.assert_allclose(p["long_drifter"], l, atol=1e-15)
+    np.testing.assert_allclose(p["long_drifter"], lng, atol=1e-15)
     # drifter velocity at the pair time was built from the ADCP current there (noise-free check)
     clean = with_velocity(many_passes[["drifter", "easting", "northing", "segment"]].assign(
         t=(many_passes["time"] - T0).dt.total_seconds()), noise=0.0)
@@ -255,7 +255,8 @@ def test_no_time_overlap_is_an_error(many_passes, adcp):
 
 
 def test_never_within_max_distance_is_an_error(many_passes, adcp):
-    with pytest.raises(AnalysisError, match=r"no drifter came within 5 m of the ADCP .* closest was 2\d\d\.\d m \(D\d\d at 2024-03-01"):
+    msg = r"no drifter came within 5 m of the ADCP .* closest was 2\d\d\.\d m \(D\d\d at 2024-03-01"
+    with pytest.raises(AnalysisError, match=msg):
         validate(many_passes, adcp, adcp_e=E0, adcp_n=N0 + 300.0, shore_normal_deg=SHORE)
 
 

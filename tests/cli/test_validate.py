@@ -218,7 +218,7 @@ def test_nortek_header_missing_field_is_exit_1(runner, case, tmp_path):
     if not (src / "1121AQ04.hdr").is_file():
         pytest.skip(f"real Aquadopp export not found at {src}")
     text = (src / "1121AQ04.hdr").read_text(encoding="latin-1")
-    (tmp_path / "a.hdr").write_text("\n".join(l for l in text.splitlines() if not l.startswith("Blanking distance")))
+    (tmp_path / "a.hdr").write_text("\n".join(ln for ln in text.splitlines() if not ln.startswith("Blanking distance")))
     r = runner.invoke(cli, ["validate", "--drifters", str(case["vel"]), "--adcp", str(tmp_path / "a.hdr"),
                             "--adcp-position", f"{LAT},{LON}", "--shore-normal-deg", "90", "-o", str(tmp_path / "h")])
     assert r.exit_code == 1

@@ -25,8 +25,8 @@ def test_line_fit_against_numpy_and_scipy():
     x = np.linspace(-1, 1, 9)
     y = 0.9 * x + 0.05 + 0.01 * rng.standard_normal(9)
     f = line_fit(x, y)
-    M, I = np.polyfit(x, y, 1)
-    np.testing.assert_allclose([f["M"], f["I"]], [M, I], rtol=1e-12)
+    M, inter = np.polyfit(x, y, 1)
+    np.testing.assert_allclose([f["M"], f["I"]], [M, inter], rtol=1e-12)
     lr = linregress(x, y)
     from scipy.stats import t
 
@@ -74,9 +74,9 @@ def test_bias_matches_a_regression_over_individual_runs(runner, tmp_path):
         drift.append(d["drifter_velocity_ms"])
         per = next(p for p in b["per_current"] if p["current_ms"] == u)
         np.testing.assert_allclose(per["error_ms"], d["error_ms"], atol=1e-12)
-    M, I = np.polyfit(currents, drift, 1)
-    assert abs(b["M"] - M) < 0.01 and abs(b["I"] - I) < 0.01
-    np.testing.assert_allclose([b["M"], b["I"]], [M, I], atol=1e-10)  # in fact the same numbers
+    M, inter = np.polyfit(currents, drift, 1)
+    assert abs(b["M"] - M) < 0.01 and abs(b["I"] - inter) < 0.01
+    np.testing.assert_allclose([b["M"], b["I"]], [M, inter], atol=1e-10)  # in fact the same numbers
     # a short-period wave with a roller: a biased drifter, not the identity
     assert b["I"] > 0.005
     assert b["M_ci95"][0] <= b["M"] <= b["M_ci95"][1]

@@ -9,9 +9,29 @@ import numpy as np
 import pytest
 
 from driftproc.sim.bodies import (
-    E_ACTIVE, E_BUOY, E_GNET, E_INERTIA, E_MASS, E_MOUTH, E_NPTS, E_SBOT, E_STOP, MAX_SLOTS, NC, NE,
-    P_CCLOSED, P_COPEN, P_CPERP, P_D, P_DS, P_S, P_VOL,
-    AssemblySpec, initial_state, pack_assembly, tether_tension,
+    E_ACTIVE,
+    E_BUOY,
+    E_GNET,
+    E_INERTIA,
+    E_MASS,
+    E_MOUTH,
+    E_NPTS,
+    E_SBOT,
+    E_STOP,
+    MAX_SLOTS,
+    NC,
+    NE,
+    P_CCLOSED,
+    P_COPEN,
+    P_CPERP,
+    P_D,
+    P_DS,
+    P_S,
+    P_VOL,
+    AssemblySpec,
+    initial_state,
+    pack_assembly,
+    tether_tension,
 )
 from driftproc.sim.flow import build_flow, evaluate
 from driftproc.sim.integrate import SUMMARY_FIELDS, rhs, run_batch

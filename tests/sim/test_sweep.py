@@ -12,7 +12,14 @@ import pytest
 from driftproc.errors import ConfigError
 from driftproc.sim.bodies import AssemblySpec, assembly_depth
 from driftproc.sim.sweep import (
-    PARAM_COLUMNS, SimConfig, SweepSpec, load_sim_config, load_sweep, run_chunk, run_sweep, sweep_table,
+    PARAM_COLUMNS,
+    SimConfig,
+    SweepSpec,
+    load_sim_config,
+    load_sweep,
+    run_chunk,
+    run_sweep,
+    sweep_table,
 )
 
 REPO = Path(__file__).resolve().parents[2]

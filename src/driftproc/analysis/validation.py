@@ -167,7 +167,7 @@ def filter_adcp_series(time_s, u, v, *, cutoff_hz: float, order: int = 5, gap_fa
     if not dt > 0:
         raise ValueError("ADCP times must increase")
     fs = 1.0 / dt
-    info = {"interval_s": dt, "fs_hz": fs, "cutoff_hz": float(cutoff_hz), "order": int(order)}
+    info: dict = {"interval_s": dt, "fs_hz": fs, "cutoff_hz": float(cutoff_hz), "order": int(order)}
     if cutoff_hz >= fs / 2:
         info.update(
             filtered=False,
@@ -367,7 +367,7 @@ def _bootstrap(x: np.ndarray, y: np.ndarray, n_boot: int, seed: int, confidence:
     sxy = ((xb - xm) * (yb - ym)).sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         M = np.where(sxx > 0, sxy / sxx, np.nan)
-        I = ym[:, 0] - M * xm[:, 0]
+        I = ym[:, 0] - M * xm[:, 0]  # noqa: E741 - the paper's symbol
         R2 = np.where((sxx > 0) & (syy > 0), sxy**2 / (sxx * syy), np.nan)
         x2 = (xb**2).sum(axis=1)
         Mfix = np.where(x2 > 0, (xb * yb).sum(axis=1) / x2, np.nan)
@@ -443,7 +443,7 @@ def regression_stats(x, y, *, confidence: float = 0.95, bootstrap: int = 0, seed
     if sxx <= 0:
         raise AnalysisError("all ADCP velocities of the pairs are equal: no regression possible")
     M = sxy / sxx
-    I = float(ym - M * xm)
+    I = float(ym - M * xm)  # noqa: E741 - the paper's symbol
     res = y - (M * x + I)
     s2 = float((res**2).sum()) / (n - 2)
     M_se = float(np.sqrt(s2 / sxx))

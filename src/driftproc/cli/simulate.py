@@ -270,7 +270,8 @@ def sweep(sweep_file, outdir, overwrite, workers, chunk_size, progress, schedule
         try:
             from distributed import Client
         except ImportError:  # pragma: no cover - dask[distributed] is a core dependency
-            raise click.ClickException("--scheduler needs dask.distributed (pip install 'dask[distributed]')")
+            raise click.ClickException(
+                "--scheduler needs dask.distributed (pip install 'dask[distributed]')") from None
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as e:
@@ -471,7 +472,8 @@ def sensitivity(outdir, overwrite, variant_names, combinations, full, workers, p
     atomic_write(check_output_path(outdir / "findings.md", overwrite), lambda fh: fh.write(md), mode="w")
     save_figure(plot_sensitivity(res, scores), outdir / "sensitivity.png", overwrite=overwrite)
     ndef = scores[scores.variant == "default"].passed.sum()
-    click.echo(f"{len(chosen)} variants, {len(res)} simulations in {elapsed:.0f} s; default passes {ndef} of 7 findings")
+    click.echo(f"{len(chosen)} variants, {len(res)} simulations in {elapsed:.0f} s; "
+               f"default passes {ndef} of 7 findings")
     for v in chosen:
         s = scores[scores.variant == v.name]
         click.echo(f"  {v.name:38s} {_marks(s)}  ({int(s.passed.sum())}/7)")

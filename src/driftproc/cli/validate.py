@@ -217,7 +217,8 @@ def validate(ctx, drifters, adcp, adcp_position, shore_normal_deg, max_distance_
     approach, if nearer than --max-distance-m; both velocities are rotated to
     cross-shore/longshore and drifter is regressed on ADCP velocity.
     """
-    from driftproc.analysis.validation import project_position, validate as run_validate
+    from driftproc.analysis.validation import project_position
+    from driftproc.analysis.validation import validate as run_validate
     from driftproc.errors import OutputError, StageError
     from driftproc.io.adcp import read_adcp
     from driftproc.io.stagefile import atomic_write, check_output_path, provenance_record, read_stage
@@ -307,7 +308,8 @@ def validate(ctx, drifters, adcp, adcp_position, shore_normal_deg, max_distance_
     text = json.dumps(_clean(report), indent=2, allow_nan=False)
     atomic_write(outdir / "validation.json", lambda f: f.write(text + "\n"), mode="w")
     pairs = res.pairs.copy()
-    pairs["time"] = pairs["time"].dt.strftime("%Y-%m-%dT%H:%M:%S.%fZ") if hasattr(pairs["time"], "dt") else pairs["time"]
+    if hasattr(pairs["time"], "dt"):
+        pairs["time"] = pairs["time"].dt.strftime("%Y-%m-%dT%H:%M:%S.%fZ")
     atomic_write(outdir / "pairs.csv", lambda f: pairs.to_csv(f, index=False, float_format="%.6f"), mode="w")
     plot_validation(res.pairs, res.stats, outdir / "fig10.png",
                     title=f"{res.info['n_pairs']} pairs, closest approach < {max_distance_m:g} m", model=model)
@@ -324,7 +326,7 @@ def validate(ctx, drifters, adcp, adcp_position, shore_normal_deg, max_distance_
         click.echo(
             f"ADCP: {prof.meta.get('n_records', len(prof))} records used "
             f"({air.get('before', {}).get('n', 0)} in air before, {air.get('after', {}).get('n', 0)} after); "
-            f"filter: {'%g Hz, order %d' % (cutoff, order_) if i['adcp_filter'].get('filtered') else 'none'}"
+            f"filter: {f'{cutoff:g} Hz, order {order_:d}' if i['adcp_filter'].get('filtered') else 'none'}"
         )
         if model is not None:
             click.echo(format_model(res.stats["cross_shore"], model))

@@ -59,7 +59,7 @@ def plot_validation(pairs: pd.DataFrame, stats: dict, path: str | os.PathLike, *
         "longshore": ("long_adcp", "long_drifter", "Longshore", "none", "tab:blue"),
     }
     allv = []
-    for key, (cx, cy, label, face, edge) in styles.items():
+    for cx, cy, label, face, edge in styles.values():
         x = pairs[cx].to_numpy(float)
         y = pairs[cy].to_numpy(float)
         allv.append(x)
@@ -71,7 +71,7 @@ def plot_validation(pairs: pd.DataFrame, stats: dict, path: str | os.PathLike, *
     lim = max(lim, 0.05)
     xx = np.array([-lim, lim])
     ax.plot(xx, xx, color="0.5", lw=1.0, ls=":", label="1:1", zorder=1)
-    for key, (cx, cy, label, face, edge) in styles.items():
+    for key, (_cx, _cy, label, _face, _edge) in styles.items():
         s = stats.get(key)
         if not s:
             continue

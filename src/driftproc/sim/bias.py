@@ -158,12 +158,16 @@ def parse_currents(text: str) -> list[float]:
     """
     bad = f"currents must be 'a,b,c' or 'start:stop:step' in m/s, got {text!r}"
     text = text.strip()
+    parts: list[float] = []
+    vals: list[float] = []
     try:
-        parts = [float(p) for p in text.split(":")] if ":" in text else None
-        vals = None if parts else [float(p) for p in text.split(",") if p.strip()]
+        if ":" in text:
+            parts = [float(p) for p in text.split(":")]
+        else:
+            vals = [float(p) for p in text.split(",") if p.strip()]
     except ValueError:
         raise ValueError(bad) from None
-    if parts is not None:
+    if parts:
         if len(parts) != 3 or not all(math.isfinite(p) for p in parts):
             raise ValueError(bad)
         a, b, step = parts

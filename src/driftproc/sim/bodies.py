@@ -301,7 +301,7 @@ class PackedAssembly:
 
 def _element_arrays(spec: AssemblySpec, el: ElementSpec, n_max: int):
     n = el.n_points
-    l, D = el.length_m, el.diameter_m
+    l, D = el.length_m, el.diameter_m  # noqa: E741 - element length l as in the paper
     mass = spec.mass_kg(el)
     if el.shape == "cone":
         s_bot, s_top = -0.75 * l, 0.25 * l  # CG of a solid cone is l/4 from its base (mouth, top)

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -162,6 +163,7 @@ def build_flow(
         wp[W_HT] = depth_m
         return Flow(None, None, float(current_ms), float(depth_m), float(period_s), 0.0, 0.0, wp, tab)
 
+    wave: Any
     if wave_theory == "airy":
         wave = solve_airy(height_m, period_s, depth_m, current_ms=current_ms, period_frame=period_frame, g=g)
         wp[W_AIRY] = 1.0

@@ -43,8 +43,24 @@ import numpy as np
 from numba import njit
 
 from driftproc.sim.bodies import (
-    E_ACTIVE, E_BUOY, E_GNET, E_INERTIA, E_MASS, E_MOUTH, E_NPTS, E_SBOT, E_STOP,
-    MAX_SLOTS, P_CCLOSED, P_COPEN, P_CPERP, P_D, P_DS, P_S, P_VOL, tether_tension,
+    E_ACTIVE,
+    E_BUOY,
+    E_GNET,
+    E_INERTIA,
+    E_MASS,
+    E_MOUTH,
+    E_NPTS,
+    E_SBOT,
+    E_STOP,
+    MAX_SLOTS,
+    P_CCLOSED,
+    P_COPEN,
+    P_CPERP,
+    P_D,
+    P_DS,
+    P_S,
+    P_VOL,
+    tether_tension,
 )
 from driftproc.sim.flow import W_CE, W_HAS, W_L, W_T, field_point
 
@@ -397,5 +413,5 @@ def run_batch(wp, tab, ep, cp, tl, ctl, y0, ip, n_record: int = 0):
     rec = np.full((S, n_record, MAX_SLOTS, 6), np.nan)
     rec_t = np.full((S, n_record), np.nan)
     args = [np.ascontiguousarray(a, dtype=np.float64) for a in (wp, tab, ep, cp, tl, ctl, y0, ip)]
-    _run_batch(*args, summary, rec, rec_t)
+    _run_batch(*args, summary, rec, rec_t)  # type: ignore[call-arg]  # numba dispatcher
     return summary, rec, rec_t

@@ -28,8 +28,8 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
-from typing import Callable
 
 import numpy as np
 import pandas as pd
@@ -170,7 +170,7 @@ def apply_overrides(config: SimConfig, overrides: dict) -> SimConfig:
             if not s > 0:
                 raise ValueError(f"elements.drag_scale must be > 0, not {value!r}")
 
-            def scaled(el):
+            def scaled(el, s=s):
                 return replace(el, drag_perp_m2=el.drag_perp_m2 * s, drag_par_open_m2=el.drag_par_open_m2 * s,
                                drag_par_closed_m2=el.drag_par_closed_m2 * s)
 
@@ -361,8 +361,8 @@ FINDINGS: list[Finding] = [
             "long period waves, but larger rollers dramatically increase the undertow effect for short period "
             "waves with offshore current.",
             "T = 5 s, U <= -0.5 m/s, 1-3 parachutes, H <= 1 m: mean error < 0, and lower by > 0.02 m/s at the "
-            "largest c than the smallest; at T = 10 s the mean |change| of an assembly's mean error from the smallest to the "
-            "largest c is smaller than that drop",
+            "largest c than the smallest; at T = 10 s the mean |change| of an assembly's mean error from the "
+            "smallest to the largest c is smaller than that drop",
             _f4),
     Finding("F5", "good with the right parachutes, except strong offshore current in short waves",
             "For waves of 1 m or less, the model indicates quite a good correspondence ... if the right number of "

@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
-from typing import Callable, Iterable
 
 import numpy as np
 import pandas as pd
@@ -476,9 +476,10 @@ def simulate_one(
     prepared, arrays = _batch_arrays(params, config)
     dt = prepared[0][3]
     every = max(1, round(config.numerics.record_every_s / dt))
-    arrays[-1][:, 4] = every
-    n_rec = int(math.ceil(arrays[-1][0, 1] / dt / every)) + 2
-    summary, rec, rec_t = run_batch(*arrays, n_record=n_rec)
+    wp, tab, ep, cp, tl, ctl, y0, ip = arrays
+    ip[:, 4] = every
+    n_rec = int(math.ceil(ip[0, 1] / dt / every)) + 2
+    summary, rec, rec_t = run_batch(wp, tab, ep, cp, tl, ctl, y0, ip, n_record=n_rec)
     res = _results_frame(params, prepared, summary).iloc[0].to_dict()
     pa = prepared[0][1]
     ok = np.isfinite(rec_t[0])

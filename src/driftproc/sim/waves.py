@@ -121,7 +121,7 @@ class CnoidalWave:
 
     @property
     def kappa(self) -> float:
-        """d theta / d xi = 2 K / L, 1/m."""
+        """D theta / d xi = 2 K / L, 1/m."""
         return 2.0 * self.K / self.wavelength_m
 
     def to_dict(self) -> dict:
@@ -449,7 +449,7 @@ class AiryWave:
         return math.sqrt(self.g * self.depth_m)
 
     def surface(self, xi):
-        """eta (m), eta_xi, eta_xixi (1/m) at ``xi`` (m)."""
+        """Eta (m), eta_xi, eta_xixi (1/m) at ``xi`` (m)."""
         k, a = self.wavenumber_radm, self.height_m / 2.0
         xi = np.asarray(xi, dtype=float)
         c, s_ = np.cos(k * xi), np.sin(k * xi)
