@@ -131,7 +131,7 @@ def plot_sensitivity(results: pd.DataFrame, scores: pd.DataFrame, *, max_variant
     ok = results[np.isfinite(results.error_ms)]
     cs = sorted(ok.roller_c.unique())
     c_small, c_large = cs[0], cs[-1]
-    fig, axes = plt.subplots(2, 3, figsize=(12.5, 6.2))
+    fig, axes = plt.subplots(2, 3, figsize=(14.0, 6.4))
     ax = axes.ravel()
     cmap = plt.get_cmap("tab10")
     for k, v in enumerate(shown):
@@ -158,7 +158,7 @@ def plot_sensitivity(results: pd.DataFrame, scores: pd.DataFrame, *, max_variant
     xlabels = ["wave height H (m)", "parachutes", "mean current U (m/s)", "mean current U (m/s)",
                "mean current U (m/s)", "roller size c"]
     for a, t, xl in zip(ax, titles, xlabels):
-        a.set_title(t, fontsize=9)
+        a.set_title(t, fontsize=8.5)
         a.set_xlabel(xl, fontsize=8)
         a.axhline(0, color="0.4", lw=0.5)
         a.grid(True, lw=0.3)
@@ -166,11 +166,11 @@ def plot_sensitivity(results: pd.DataFrame, scores: pd.DataFrame, *, max_variant
     ax[1].set_xticks([1, 2, 3])
     for a in (ax[0], ax[3]):
         a.set_ylabel("drifter minus U (m/s)", fontsize=8)
-    fig.legend(*ax[0].get_legend_handles_labels(), loc="center left", bbox_to_anchor=(0.80, 0.5), fontsize=8,
+    fig.legend(*ax[0].get_legend_handles_labels(), loc="center left", bbox_to_anchor=(0.765, 0.5), fontsize=8,
                frameon=False, title="variant (findings passed)", title_fontsize=8)
     fig.suptitle("Sensitivity of the Fig. 7 findings to the open modelling choices (thick black: default)",
                  fontsize=10)
-    fig.tight_layout(rect=(0, 0, 0.80, 0.96))
+    fig.tight_layout(rect=(0, 0, 0.765, 0.96))
     return fig
 
 
