@@ -135,3 +135,53 @@ def test_a_variant_without_a_wave_for_some_cases_is_scored_without_them():
     res, sc = run_study([VARIANTS["celerity=sqrt"]], spec, workers=1)
     assert len(res) == 1 and res.no_wave.iloc[0] and np.isnan(res.error_ms.iloc[0])
     assert len(sc) == len(FINDINGS)
+
+
+def test_cli_tiny_study_writes_table_and_figure(runner, tmp_path):
+    sw = tmp_path / "tiny.toml"
+    sw.write_text("[sweep]\nheights_m = [0.5]\nperiods_s = [5.0]\nroller_c = [2.0, 6.0]\nparachutes = [0, 1]\n"
+                  "currents_ms = [-1.0, 0.0]\n")
+    out = tmp_path / "study"
+    r = runner.invoke(simulate, ["sensitivity", "-o", str(out), "--sweep", str(sw), "--variant", "undertow=off",
+                                 "--workers", "1"])
+    assert r.exit_code == 0, r.output
+    assert "2 variants, 16 simulations" in r.output
+    assert "undertow=off" in r.output and "/7)" in r.output
+    sc = pd.read_csv(out / "findings.csv")
+    assert set(sc.variant) == {"default", "undertow=off"} and len(sc) == 2 * len(FINDINGS)
+    md = (out / "findings.md").read_text()
+    assert md.startswith("| variant | choice | F1 |") and "Which choice decides which finding" in md
+    assert (out / "sensitivity.png").stat().st_size > 1000
+    assert len(pd.read_parquet(out / "sensitivity.parquet")) == 16
+    r = runner.invoke(simulate, ["sensitivity", "-o", str(out), "--sweep", str(sw), "--variant", "undertow=off"])
+    assert r.exit_code == 1 and "--overwrite" in r.output
+    r = runner.invoke(simulate, ["sensitivity", "-o", str(out), "--sweep", str(sw), "--full"])
+    assert r.exit_code == 2 and "not both" in r.output
+
+
+def test_progress_bar_only_on_a_terminal_and_not_with_q(monkeypatch, tmp_path):
+    from driftproc.cli.main import cli
+
+    sw = tmp_path / "one.toml"
+    sw.write_text("[sweep]\nheights_m = [0.25]\nperiods_s = [5.0]\nroller_c = [2.0]\nparachutes = [0]\n"
+                  "currents_ms = [0.0]\n")
+    import driftproc.cli.simulate as cs
+
+    monkeypatch.setattr(cs, "_stderr_is_terminal", lambda: True)
+    seen = []
+
+    real = cs._progress_bar
+
+    def spy(progress, total, desc):
+        bar = real(progress, total, desc)
+        seen.append(bar is not None)
+        if bar is not None:
+            bar.close()
+        return None
+
+    monkeypatch.setattr(cs, "_progress_bar", spy)
+    r = CliRunner().invoke(cli, ["simulate", "sweep", str(sw), "-o", str(tmp_path / "a")])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(cli, ["-q", "simulate", "sweep", str(sw), "-o", str(tmp_path / "b")])
+    assert r.exit_code == 0, r.output
+    assert seen == [True, False]

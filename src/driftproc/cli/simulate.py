@@ -298,6 +298,10 @@ def sweep(sweep_file, outdir, overwrite, workers, chunk_size, progress, schedule
     click.echo(f"results: {outdir / 'sweep.parquet'}, {outdir / 'sweep.csv'}; figure: {outdir / 'fig7.png'}")
 
 
+def _stderr_is_terminal() -> bool:
+    return sys.stderr.isatty()
+
+
 def _progress_bar(progress: bool | None, total: int, desc: str):
     """A tqdm bar on stderr, or None.
 
@@ -307,7 +311,7 @@ def _progress_bar(progress: bool | None, total: int, desc: str):
         ctx = click.get_current_context(silent=True)
         root = ctx.find_root().obj if ctx is not None else None
         quiet = isinstance(root, dict) and root.get("verbosity", 0) < 0
-        progress = sys.stderr.isatty() and not quiet
+        progress = _stderr_is_terminal() and not quiet
     if not progress:
         return None
     from tqdm import tqdm
@@ -415,12 +419,15 @@ def bias(height_m, period_s, depth_m, breaking_ratio, roller_c, n_parachutes, as
 @click.option("--full", is_flag=True, default=False,
               help="The full Table 1 sweep for every variant (slow) instead of the reduced study sweep "
                    "(c = 2, 6; U = -1, 0, 1 m/s: 132 of 594 simulations).")
+@click.option("--sweep", "sweep_file", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="A sweep TOML ([sweep] table, as for `simulate sweep`) instead of the study sweep; its "
+                   "assembly file is the base the variants modify.")
 @click.option("--workers", type=click.IntRange(1, None), default=None, help="Threads [default: CPU count].")
 @click.option("--progress/--no-progress", default=None,
               help="Progress bar on stderr [default: only when stderr is a terminal and not -q].")
 @config_opt
 @handle_errors
-def sensitivity(outdir, overwrite, variant_names, combinations, full, workers, progress, config):
+def sensitivity(outdir, overwrite, variant_names, combinations, full, sweep_file, workers, progress, config):
     """The Table 1 sweep under each variant of the open choices, scored against the paper.
 
     Every variant is scored against the seven Fig. 7 findings of section 3.3
@@ -440,8 +447,10 @@ def sensitivity(outdir, overwrite, variant_names, combinations, full, workers, p
         run_study,
         study_size,
     )
-    from driftproc.sim.sweep import SweepSpec
+    from driftproc.sim.sweep import SimConfig, SweepSpec, load_sweep
 
+    if sweep_file and full:
+        raise click.UsageError("give --sweep or --full, not both")
     known = {"default": DEFAULT, **VARIANTS, **COMBINATIONS}
     if variant_names:
         bad = [v for v in variant_names if v not in known]
@@ -454,18 +463,24 @@ def sensitivity(outdir, overwrite, variant_names, combinations, full, workers, p
     names = ("sensitivity.parquet", "findings.csv", "findings.md", "sensitivity.png")
     for name in names:
         check_output_path(outdir / name, overwrite)
-    spec = SweepSpec() if full else STUDY_SWEEP
-    bar = _progress_bar(progress, study_size(chosen, spec), "sensitivity")
+    base = SimConfig()
+    if sweep_file:
+        spec, base = load_sweep(sweep_file)
+    else:
+        spec = SweepSpec() if full else STUDY_SWEEP
+    bar = _progress_bar(progress, study_size(chosen, spec, base), "sensitivity")
     t0 = time.perf_counter()
     try:
-        res, scores = run_study(chosen, spec, workers=workers, progress=bar.update if bar is not None else None,
+        res, scores = run_study(chosen, spec, base, workers=workers,
+                                progress=bar.update if bar is not None else None,
                                 on_variant=lambda v, s: log.info("%s: %s (%d/7)", v.name, _marks(s),
                                                                  int(s.passed.sum())))
     finally:
         if bar is not None:
             bar.close()
     elapsed = time.perf_counter() - t0
-    meta = {"variants": [v.__dict__ for v in chosen], "sweep": spec.__dict__, "elapsed_s": elapsed}
+    meta = {"variants": [v.__dict__ for v in chosen], "sweep": spec.__dict__, "elapsed_s": elapsed,
+            "sweep_file": str(sweep_file) if sweep_file else None, "base_config": base.to_dict()}
     write_parquet(res, outdir / "sensitivity.parquet", kind="simulate.sensitivity", meta=meta, overwrite=overwrite)
     write_csv(scores, outdir / "findings.csv", overwrite=overwrite)
     md = findings_markdown(scores, chosen)
