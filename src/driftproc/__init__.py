@@ -25,12 +25,18 @@ _LAZY = {
     "reject_surfing": "driftproc.stages.surfing",
     "lowpass": "driftproc.stages.filter",
     "velocity": "driftproc.stages.velocity",
+    "waves_from_track": "driftproc.analysis.waves",
+    "analyse_stationary": "driftproc.analysis.noise",
     "process": "driftproc.stages.chain",
     "run_deployment": "driftproc.pipeline",
     "RunResult": "driftproc.pipeline",
     "RunFailed": "driftproc.errors",
     "read_stage": "driftproc.io.stagefile",
     "write_stage": "driftproc.io.stagefile",
+    "to_xarray": "driftproc.io.export",
+    "grid_from_velocity": "driftproc.analysis.grid",
+    "dispersion_from_velocity": "driftproc.analysis.dispersion",
+    "exits_from_velocity": "driftproc.analysis.exits",
 }
 
 __all__ = ["__version__", *_LAZY]

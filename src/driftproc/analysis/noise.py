@@ -5,17 +5,13 @@ A receiver left still records only its position error ``r`` (eq. 29,
 
 * position statistics (:func:`position_statistics`): standard deviations,
   95 % radii, CEP50, DRMS and 2DRMS (Fig. 8);
-* the datalogger's quantisation in metres (:func:`quantisation_m`);
-* Welch power spectra of the error with chi-square confidence intervals
-  (:func:`welch_psd`, :func:`pooled_welch`; Fig. 9a);
-* the finite-differencing-error (FDE) coefficients of centred differences
-  (:func:`fde_coefficient_velocity`, eq. 40; :func:`fde_coefficient_acceleration`,
-  eq. 44) and the signal-to-noise lower bound of eq. 45 (:func:`snr_bound`;
-  Fig. 9b);
-* the highest resolvable frequency (:func:`resolvable_cutoff`);
-* the standard deviation of the velocity error left after the zero-phase
-  Butterworth filter and centred differences (:func:`velocity_error_std`);
-* the overlapping Allan deviation of the position error (:func:`allan_deviation`);
+* the datalogger's quantisation in metres (:func:`driftproc.geo.quantisation_m`);
+* Welch spectra of the error, the SNR bound of eq. 45, the resolvable cutoff,
+  the velocity error left after the chain and the Allan deviation, with the
+  primitives of :mod:`driftproc.analysis.error_budget`;
+* for receivers that log their own velocity (Doppler: RMC/VTG speed and course,
+  UBX velN/velE), the measured Doppler velocity error next to the one predicted
+  from the position error (:func:`doppler_error_analysis`);
 * warnings when a record is not fit for the analysis (:func:`fitness_warnings`).
 
 :func:`analyse_stationary` ties them together on ingest-stage tables and returns
@@ -54,58 +50,46 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-from dataclasses import dataclass, field
-from typing import Any, Sequence
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from driftproc.analysis.error_budget import (
+    Spectrum,
+    acceleration_error_std,
+    allan_deviation,
+    fde_coefficient_acceleration,
+    fde_coefficient_velocity,
+    filtered_position_error_std,
+    pooled_welch,
+    resolvable_cutoff,
+    snr_bound,
+    snr_interval,
+    velocity_error_std,
+)
 from driftproc.errors import AnalysisError, SchemaError
+from driftproc.geo import quantisation_m
 from driftproc.schema import Flag
 
 __all__ = [
-    "WGS84_A_M",
-    "WGS84_F",
     "NoiseParams",
-    "Spectrum",
-    "Cutoff",
     "position_statistics",
-    "meridional_radius_m",
-    "prime_vertical_radius_m",
-    "quantisation_m",
     "detect_resolution_arcmin",
     "sampling_interval_s",
     "regular_runs",
     "outlier_mask",
-    "welch_equivalent_dof",
-    "chi2_interval",
-    "welch_psd",
-    "pooled_welch",
-    "fde_coefficient_velocity",
-    "fde_coefficient_acceleration",
-    "snr_bound",
-    "snr_interval",
-    "resolvable_cutoff",
-    "butterworth_zero_phase_power",
-    "centred_difference_power",
-    "second_difference_power",
-    "velocity_error_std",
-    "acceleration_error_std",
-    "filtered_position_error_std",
-    "allan_deviation",
     "repeat_fraction",
     "fitness_warnings",
     "analyse_stationary",
     "deployment_runs",
+    "doppler_error_analysis",
 ]
 
 log = logging.getLogger(__name__)
 
-#: WGS84 semi-major axis (m)
-WGS84_A_M = 6378137.0
-#: WGS84 flattening
-WGS84_F = 1.0 / 298.257223563
-_E2 = WGS84_F * (2.0 - WGS84_F)
 
 
 # --------------------------------------------------------------------------- parameters
@@ -181,11 +165,13 @@ class NoiseParams:
             raise ValueError(
                 f"noise parameter static_hold_fraction must lie in (0, 1], got {self.static_hold_fraction!r}"
             )
-        if isinstance(self.filter_order, bool) or int(self.filter_order) != self.filter_order or self.filter_order < 1:
-            raise ValueError(f"noise parameter filter_order must be a positive integer, got {self.filter_order!r}")
+        fo = self.filter_order
+        if isinstance(fo, bool) or int(fo) != fo or fo < 1:
+            raise ValueError(f"noise parameter filter_order must be a positive integer, got {fo!r}")
         if self.cutoff_axis not in ("min", "easting", "northing"):
             raise ValueError(
-                f"noise parameter cutoff_axis must be 'min', 'easting' or 'northing', got {self.cutoff_axis!r}"
+                "noise parameter cutoff_axis must be 'min', 'easting' or 'northing', "
+                f"got {self.cutoff_axis!r}"
             )
         if self.acceleration_stencil not in ("paper", "three_point"):
             raise ValueError(
@@ -266,65 +252,6 @@ def position_statistics(easting_m, northing_m, *, ddof: int = 1) -> dict[str, fl
         "drms_m": drms,
         "twodrms_m": 2.0 * drms,
     }
-
-
-# --------------------------------------------------------------------------- quantisation
-def meridional_radius_m(lat_deg):
-    """WGS84 meridional radius of curvature ``M = a (1 - e^2) / (1 - e^2 sin^2 phi)^(3/2)`` (m).
-
-    >>> round(float(meridional_radius_m(0.0)), 1)
-    6335439.3
-    """
-    s = np.sin(np.radians(np.asarray(lat_deg, dtype=float)))
-    return WGS84_A_M * (1.0 - _E2) / (1.0 - _E2 * s * s) ** 1.5
-
-
-def prime_vertical_radius_m(lat_deg):
-    """WGS84 prime-vertical radius of curvature ``N = a / sqrt(1 - e^2 sin^2 phi)`` (m).
-
-    >>> float(prime_vertical_radius_m(0.0))
-    6378137.0
-    """
-    s = np.sin(np.radians(np.asarray(lat_deg, dtype=float)))
-    return WGS84_A_M / np.sqrt(1.0 - _E2 * s * s)
-
-
-def quantisation_m(lat_deg, *, resolution_arcmin: float = 1e-4) -> tuple[float, float]:
-    """Ground size of one datalogger step in latitude and longitude (paper section 4).
-
-    ``dq_east = N(phi) cos(phi) dlambda``, ``dq_north = M(phi) dphi``, with
-    ``dphi = dlambda = resolution_arcmin / 60`` degrees in radians and ``M``,
-    ``N`` the WGS84 meridional and prime-vertical radii.
-
-    Parameters
-    ----------
-    lat_deg : float
-        Latitude (degrees north).
-    resolution_arcmin : float
-        Logged resolution (minutes of arc); the paper's logger keeps 0.0001'.
-
-    Returns
-    -------
-    (float, float)
-        Easting and northing quantum (m).
-
-    Examples
-    --------
-    At 32 S this gives 0.157 m of easting and 0.185 m of northing, the paper's
-    "approximately 0.16 m ... and 0.19 m" (0.185 rounded up; one arc-minute of
-    latitude is about one nautical mile, 1852 m, so 0.0001' is 0.185 m):
-
-    >>> [round(q, 3) for q in quantisation_m(-32.0)]
-    [0.157, 0.185]
-    """
-    if not np.isfinite(lat_deg) or abs(lat_deg) > 90:
-        raise ValueError(f"lat_deg must be a latitude in [-90, 90], got {lat_deg!r}")
-    if not (np.isfinite(resolution_arcmin) and resolution_arcmin > 0):
-        raise ValueError(f"resolution_arcmin must be positive, got {resolution_arcmin!r}")
-    dang = np.radians(resolution_arcmin / 60.0)
-    east = float(prime_vertical_radius_m(lat_deg) * np.cos(np.radians(lat_deg)) * dang)
-    north = float(meridional_radius_m(lat_deg) * dang)
-    return east, north
 
 
 def detect_resolution_arcmin(lat_deg, lon_deg, *, max_decimals: int = 6) -> float | None:
@@ -460,479 +387,6 @@ def outlier_mask(*axes, k_mad: float = 8.0) -> np.ndarray:
     return out
 
 
-# --------------------------------------------------------------------------- spectra
-@dataclass
-class Spectrum:
-    """A one-sided Welch power spectral density with its confidence interval.
-
-    Attributes
-    ----------
-    frequency_hz : ndarray
-        Frequencies (Hz), from ``1 / segment`` to the Nyquist frequency (the zero
-        frequency is dropped: segments are detrended).
-    psd : ndarray
-        One-sided PSD (units^2 / Hz): its integral over frequency is the variance.
-    ci_low, ci_high : ndarray
-        Chi-square confidence interval of ``psd`` at level ``confidence``.
-    dof : ndarray
-        Equivalent degrees of freedom per frequency (the Nyquist bin has half).
-    fs_hz, nperseg, n_segments, n_runs, confidence : scalars
-        Sampling frequency, segment length (samples), number of Welch segments
-        pooled, number of continuous runs used, confidence level.
-    """
-
-    frequency_hz: np.ndarray
-    psd: np.ndarray
-    ci_low: np.ndarray
-    ci_high: np.ndarray
-    dof: np.ndarray
-    fs_hz: float
-    nperseg: int
-    n_segments: int
-    n_runs: int
-    confidence: float
-
-    def to_dict(self, unit: str = "m2_hz") -> dict:
-        return {
-            "frequency_hz": self.frequency_hz,
-            f"psd_{unit}": self.psd,
-            f"ci_low_{unit}": self.ci_low,
-            f"ci_high_{unit}": self.ci_high,
-            "dof": self.dof,
-        }
-
-
-def welch_equivalent_dof(n_segments: int, nperseg: int, step: int, window: str = "hann") -> float:
-    """Equivalent degrees of freedom of Welch's estimator (Percival & Walden 1993, eq. 292b).
-
-    ``nu = 2 K / (1 + 2 sum_{m=1}^{K-1} (1 - m/K) |sum_t h_t h_{t+mS}|^2)``
-    with ``h`` the window normalised to ``sum h^2 = 1``, ``K`` segments and a
-    shift of ``S = step`` samples.  Without overlap ``nu = 2 K``.
-
-    >>> welch_equivalent_dof(10, 256, 256)
-    20.0
-    >>> round(welch_equivalent_dof(1000, 256, 128), 3)   # Hann, 50 % overlap: 1.89 K
-    1894.837
-    """
-    from scipy.signal import get_window
-
-    if n_segments < 1:
-        raise ValueError(f"n_segments must be >= 1, got {n_segments}")
-    h = get_window(window, nperseg)
-    h = h / np.sqrt(np.sum(h * h))
-    m = np.arange(1, n_segments)
-    lags = m * step
-    lags = lags[lags < nperseg]
-    rho = np.array([np.dot(h[: nperseg - L], h[L:]) for L in lags])
-    mm = np.arange(1, lags.size + 1)
-    denom = 1.0 + 2.0 * np.sum((1.0 - mm / n_segments) * rho**2)
-    return float(2.0 * n_segments / denom)
-
-
-def chi2_interval(psd, dof, confidence: float = 0.95):
-    """Chi-square confidence interval of a spectral estimate.
-
-    ``[nu P / chi2_{nu}(1 - alpha/2), nu P / chi2_{nu}(alpha/2)]`` with
-    ``alpha = 1 - confidence`` and ``nu`` the equivalent degrees of freedom.
-
-    >>> lo, hi = chi2_interval(1.0, 20.0)
-    >>> round(float(lo), 3), round(float(hi), 3)
-    (0.585, 2.085)
-    """
-    from scipy.stats import chi2
-
-    psd = np.asarray(psd, dtype=float)
-    dof = np.asarray(dof, dtype=float)
-    a = 1.0 - confidence
-    return dof * psd / chi2.ppf(1 - a / 2, dof), dof * psd / chi2.ppf(a / 2, dof)
-
-
-def _n_segments(n: int, nperseg: int, step: int) -> int:
-    return 0 if n < nperseg else 1 + (n - nperseg) // step
-
-
-def pooled_welch(
-    runs: Sequence, *, fs_hz: float, nperseg: int, confidence: float = 0.95, window: str = "hann"
-) -> Spectrum:
-    """Welch PSD pooled over several continuous runs.
-
-    Each run at least ``nperseg`` samples long is analysed with
-    ``scipy.signal.welch`` (window ``window``, 50 % overlap, linear detrend per
-    segment, one-sided density scaling); the run spectra are averaged with
-    weights equal to their numbers of segments and the equivalent degrees of
-    freedom (:func:`welch_equivalent_dof`) are added.  Shorter runs are ignored.
-
-    Parameters
-    ----------
-    runs : sequence of array_like
-        Regularly sampled series (m), each sampled at ``fs_hz``.
-    fs_hz : float
-        Sampling frequency (Hz).
-    nperseg : int
-        Segment length (samples).
-    confidence : float
-        Level of the chi-square interval.
-
-    Returns
-    -------
-    Spectrum
-
-    Raises
-    ------
-    AnalysisError
-        No run is ``nperseg`` samples long.
-    """
-    from scipy.signal import welch
-
-    nperseg = int(nperseg)
-    if nperseg < 4:
-        raise ValueError(f"nperseg must be >= 4, got {nperseg}")
-    step = nperseg - nperseg // 2
-    acc = None
-    k_tot = 0
-    dof = 0.0
-    n_runs = 0
-    f = None
-    for r in runs:
-        x = np.asarray(r, dtype=float)
-        k = _n_segments(x.size, nperseg, step)
-        if k == 0:
-            continue
-        f, p = welch(x, fs=fs_hz, window=window, nperseg=nperseg, noverlap=nperseg - step,
-                     detrend="linear", scaling="density", return_onesided=True)
-        acc = k * p if acc is None else acc + k * p
-        k_tot += k
-        dof += welch_equivalent_dof(k, nperseg, step, window)
-        n_runs += 1
-    if acc is None:
-        raise AnalysisError(
-            f"no continuous run is as long as one Welch segment ({nperseg} samples, "
-            f"{nperseg / fs_hz:g} s); lower segment_s or record longer"
-        )
-    psd = acc / k_tot
-    f, psd = f[1:], psd[1:]
-    dofs = np.full(f.size, dof)
-    if nperseg % 2 == 0:
-        dofs[-1] = dof / 2.0
-    lo, hi = chi2_interval(psd, dofs, confidence)
-    return Spectrum(f, psd, lo, hi, dofs, float(fs_hz), nperseg, k_tot, n_runs, float(confidence))
-
-
-def welch_psd(x, *, fs_hz: float, nperseg: int, confidence: float = 0.95) -> Spectrum:
-    """Welch PSD of one regularly sampled series (see :func:`pooled_welch`).
-
-    For white noise of variance ``sigma^2`` the one-sided density is
-    ``sigma^2 / (fs/2)``:
-
-    >>> rng = np.random.default_rng(1)
-    >>> s = welch_psd(2.0 * rng.standard_normal(20000), fs_hz=1.0, nperseg=256)
-    >>> bool(abs(s.psd.mean() - 8.0) < 0.2)   # sigma^2 = 4, fs = 1 Hz: 8 m^2/Hz
-    True
-    """
-    return pooled_welch([x], fs_hz=fs_hz, nperseg=nperseg, confidence=confidence)
-
-
-# --------------------------------------------------------------------------- FDE, SNR
-def _check_dt(dt_s):
-    if not (np.isfinite(dt_s) and dt_s > 0):
-        raise ValueError(f"dt_s must be a positive sampling interval in s, got {dt_s!r}")
-
-
-def fde_coefficient_velocity(f_hz, *, dt_s: float):
-    """FDE coefficient of centred-difference velocity, paper eq. 40.
-
-    ``C_u(f) = 1 - sin(2 pi f dt) / (2 pi f dt) = 1 - sinc(2 pi f dt)`` (the
-    unnormalised sinc; in numpy terms ``1 - np.sinc(2 f dt)``).  It follows from
-    the transfer function ``i sin(2 pi f dt) / dt`` of
-    ``(x[k+1] - x[k-1]) / (2 dt)`` (eq. 34) against the true ``i 2 pi f``.
-
-    >>> float(fde_coefficient_velocity(0.5, dt_s=1.0))   # Nyquist: error = signal
-    1.0
-    """
-    _check_dt(dt_s)
-    return 1.0 - np.sinc(2.0 * np.asarray(f_hz, dtype=float) * dt_s)
-
-
-def fde_coefficient_acceleration(f_hz, *, dt_s: float, stencil: str = "paper"):
-    """FDE coefficient of finite-difference acceleration, paper eq. 44.
-
-    ``stencil="paper"``: ``C_a(f) = 1 - sinc^2(2 pi f dt)`` as printed (eq. 44),
-    which is exact for the centred difference applied twice,
-    ``(x[k+2] - 2 x[k] + x[k-2]) / (2 dt)^2``.
-    ``stencil="three_point"``: ``C_a(f) = 1 - sinc^2(pi f dt)``, exact for the
-    three-point stencil of eq. 42, ``(x[k+1] - 2 x[k] + x[k-1]) / dt^2``, whose
-    transfer function is ``-4 sin^2(pi f dt) / dt^2``.
-
-    >>> float(fde_coefficient_acceleration(0.5, dt_s=1.0))
-    1.0
-    >>> round(float(fde_coefficient_acceleration(0.5, dt_s=1.0, stencil="three_point")), 4)
-    0.5947
-    """
-    _check_dt(dt_s)
-    f = np.asarray(f_hz, dtype=float)
-    if stencil == "paper":
-        return 1.0 - np.sinc(2.0 * f * dt_s) ** 2
-    if stencil == "three_point":
-        return 1.0 - np.sinc(f * dt_s) ** 2
-    raise ValueError(f"stencil must be 'paper' or 'three_point', got {stencil!r}")
-
-
-def snr_bound(signal_psd, error_psd, coefficient):
-    """Lower bound of the signal-to-noise ratio of a differenced quantity, paper eq. 45.
-
-    ``R(f) >= |Z|^2 / (|C Z| + |E|)^2`` with ``|Z|^2`` the power of the measured
-    (deployment) displacement, ``|E|^2`` that of the position error and ``C`` the
-    FDE coefficient (eq. 40 or 44); with power spectral densities ``P_Z`` and
-    ``P_E`` this is ``P_Z / (|C| sqrt(P_Z) + sqrt(P_E))^2``.
-
-    >>> float(snr_bound(100.0, 1.0, 0.1))   # 100 / (0.1 * 10 + 1)^2
-    25.0
-    """
-    pz = np.asarray(signal_psd, dtype=float)
-    pe = np.asarray(error_psd, dtype=float)
-    c = np.abs(np.asarray(coefficient, dtype=float))
-    if np.any(pz < 0) or np.any(pe < 0):
-        raise ValueError("power spectral densities must be non-negative")
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return pz / (c * np.sqrt(pz) + np.sqrt(pe)) ** 2
-
-
-def snr_interval(signal: Spectrum | tuple, error: Spectrum | tuple, coefficient):
-    """Confidence bounds of the eq. 45 ratio from those of the two spectra.
-
-    The bound ``R = P_Z / (|C| sqrt(P_Z) + sqrt(P_E))^2`` increases with ``P_Z``
-    and decreases with ``P_E``, so ``R_low = R(Z_low, E_high)`` and
-    ``R_high = R(Z_high, E_low)``.  With each spectrum at confidence ``p`` the
-    pair covers the ratio with probability at least ``2p - 1`` (conservative).
-
-    Parameters
-    ----------
-    signal, error : Spectrum or (ci_low, ci_high)
-        Interval of the deployment and of the error PSD on the same frequencies.
-    coefficient : array_like
-        FDE coefficient.
-    """
-    zl, zh = (signal.ci_low, signal.ci_high) if isinstance(signal, Spectrum) else signal
-    el, eh = (error.ci_low, error.ci_high) if isinstance(error, Spectrum) else error
-    return snr_bound(zl, eh, coefficient), snr_bound(zh, el, coefficient)
-
-
-@dataclass
-class Cutoff:
-    """The resolvable cutoff and how it was chosen.
-
-    Attributes
-    ----------
-    cutoff_hz : float
-        Highest frequency of the resolved band (Hz); NaN when the lowest frequency
-        is already below the threshold.
-    crossings_hz : list of float
-        Every frequency where the curve crosses the threshold (down or up).
-    rule : str
-        Which case applied: ``"first_downcrossing"``, ``"never_below"`` (the cutoff
-        is the highest frequency given) or ``"below_at_lowest"``.
-    rises_again : bool
-        True when the curve climbs back above the threshold above the cutoff.
-    interval_hz : tuple of float or None
-        The same rule applied to the lower and upper confidence bounds of the ratio
-        (when given): the range in which the cutoff is uncertain.
-    """
-
-    cutoff_hz: float
-    crossings_hz: list[float] = field(default_factory=list)
-    rule: str = "first_downcrossing"
-    rises_again: bool = False
-    interval_hz: tuple | None = None
-
-
-def _cross(f0, f1, r0, r1, thr):
-    """Frequency where the line through (log f, log r) reaches log thr."""
-    lf0, lf1 = np.log(f0), np.log(f1)
-    lr0, lr1, lt = np.log(r0), np.log(r1), np.log(thr)
-    if lr1 == lr0:
-        return float(f0)
-    return float(np.exp(lf0 + (lt - lr0) * (lf1 - lf0) / (lr1 - lr0)))
-
-
-def resolvable_cutoff(f_hz, snr, *, threshold: float = 1.0, snr_low=None, snr_high=None) -> Cutoff:
-    """Highest frequency of the band, from the lowest frequency up, where ``snr >= threshold``.
-
-    Rule: scan upward from the lowest frequency; the cutoff is the *first*
-    frequency at which the ratio falls below ``threshold``, interpolated
-    linearly in ``(log f, log R)`` between the last bin at or above the threshold
-    and the first bin below it.  If the ratio rises above the threshold again
-    at higher frequencies (e.g. the incident-wave band of a deployment), those
-    bands are not used -- a low-pass filter cannot keep them without keeping the
-    unresolved band between -- but ``rises_again`` is set and every crossing is
-    listed.  Non-finite ratios are ignored.
-
-    Parameters
-    ----------
-    f_hz : array_like
-        Increasing positive frequencies (Hz).
-    snr : array_like
-        Signal-to-noise power ratio at ``f_hz`` (1).
-    threshold : float
-        Ratio below which a frequency is not resolved.
-    snr_low, snr_high : array_like, optional
-        Confidence bounds of ``snr`` (see :func:`snr_interval`); the rule applied
-        to each gives ``interval_hz``.  Near the crossing the ratio of two
-        estimated spectra is noisy, so the first down-crossing can come early by
-        a few bins: ``interval_hz`` says by how much it may.
-
-    Examples
-    --------
-    >>> c = resolvable_cutoff([0.01, 0.02, 0.04, 0.08], [10.0, 4.0, 0.25, 2.0])
-    >>> round(c.cutoff_hz, 4), c.rises_again
-    (0.0283, True)
-    """
-    f = _as_1d("f_hz", f_hz)
-    r = _as_1d("snr", snr)
-    if f.shape != r.shape:
-        raise ValueError("f_hz and snr must have the same length")
-    if not (threshold > 0):
-        raise ValueError(f"threshold must be positive, got {threshold!r}")
-    interval = None
-    if snr_low is not None and snr_high is not None:
-        lo = resolvable_cutoff(f, snr_low, threshold=threshold).cutoff_hz
-        hi = resolvable_cutoff(f, snr_high, threshold=threshold).cutoff_hz
-        interval = (lo, hi)
-    ok = np.isfinite(r) & (r > 0) & np.isfinite(f) & (f > 0)
-    f, r = f[ok], r[ok]
-    if f.size == 0:
-        raise AnalysisError("no finite signal-to-noise ratio to pick a cutoff from")
-    above = r >= threshold
-    change = np.flatnonzero(above[1:] != above[:-1])
-    crossings = [_cross(f[i], f[i + 1], r[i], r[i + 1], threshold) for i in change]
-    if not above[0]:
-        return Cutoff(float("nan"), crossings, "below_at_lowest", bool(above.any()), interval)
-    below = np.flatnonzero(~above)
-    if below.size == 0:
-        return Cutoff(float(f[-1]), crossings, "never_below", False, interval)
-    j = below[0]
-    fc = _cross(f[j - 1], f[j], r[j - 1], r[j], threshold)
-    return Cutoff(fc, crossings, "first_downcrossing", bool(above[j:].any()), interval)
-
-
-# --------------------------------------------------------------------------- filter error
-def butterworth_zero_phase_power(f_hz, *, cutoff_hz: float, fs_hz: float, order: int = 5):
-    """Power response of a zero-phase Butterworth low-pass applied with ``sosfiltfilt``.
-
-    The forward-backward pass has amplitude ``|H(f)|^2`` and so power
-    ``|H(f)|^4``, with ``H`` the digital Butterworth of ``scipy.signal.butter``
-    (evaluated with ``sosfreqz``).  At the cutoff the power is 1/4.
-
-    >>> round(float(butterworth_zero_phase_power(0.05, cutoff_hz=0.05, fs_hz=1.0)), 6)
-    0.25
-    """
-    from scipy.signal import butter, sosfreqz
-
-    if not (0 < cutoff_hz < fs_hz / 2):
-        raise ValueError(
-            f"cutoff_hz must lie between 0 and the Nyquist frequency {fs_hz / 2:g} Hz, got {cutoff_hz!r}"
-        )
-    f = np.atleast_1d(np.asarray(f_hz, dtype=float))
-    sos = butter(int(order), cutoff_hz, btype="low", fs=fs_hz, output="sos")
-    _, h = sosfreqz(sos, worN=f, fs=fs_hz)
-    p = np.abs(h) ** 4
-    return p if np.ndim(f_hz) else p[0]
-
-
-def centred_difference_power(f_hz, *, dt_s: float):
-    """``|sin(2 pi f dt) / dt|^2`` (s^-2): power transfer of ``(x[k+1] - x[k-1]) / (2 dt)`` (eq. 36)."""
-    _check_dt(dt_s)
-    return (np.sin(2 * np.pi * np.asarray(f_hz, dtype=float) * dt_s) / dt_s) ** 2
-
-
-def second_difference_power(f_hz, *, dt_s: float):
-    """``(4 sin^2(pi f dt) / dt^2)^2`` (s^-4): power transfer of ``(x[k+1] - 2x[k] + x[k-1]) / dt^2`` (eq. 42)."""
-    _check_dt(dt_s)
-    return (4.0 * np.sin(np.pi * np.asarray(f_hz, dtype=float) * dt_s) ** 2 / dt_s**2) ** 2
-
-
-def _integrate(f, y):
-    f = np.r_[0.0, f]
-    y = np.r_[0.0, y]
-    return float(np.trapezoid(y, f)) if hasattr(np, "trapezoid") else float(np.trapz(y, f))
-
-
-def _filter_power(f, cutoff_hz, dt_s, order):
-    if cutoff_hz is None or not np.isfinite(cutoff_hz):
-        return np.ones_like(f)
-    return butterworth_zero_phase_power(f, cutoff_hz=cutoff_hz, fs_hz=1.0 / dt_s, order=order)
-
-
-def velocity_error_std(f_hz, error_psd, *, dt_s: float, cutoff_hz: float | None, order: int = 5) -> float:
-    """Standard deviation of the velocity error after filtering and centred differences (m/s).
-
-    ``sigma_u^2 = int_0^{f_N} P_E(f) |H(f)|^4 sin^2(2 pi f dt) / dt^2 df``: the
-    position-error PSD ``P_E`` (m^2/Hz, one-sided) through the zero-phase
-    Butterworth (:func:`butterworth_zero_phase_power`) and the centred difference
-    (:func:`centred_difference_power`), integrated by the trapezoidal rule from
-    0 Hz (where the integrand vanishes) to the highest frequency given.
-    ``cutoff_hz=None`` gives the unfiltered error.
-
-    For white noise of variance ``s^2``, unfiltered, ``sigma_u^2 = s^2 / (2 dt^2)``:
-
-    >>> f = np.linspace(0.001, 0.5, 500)
-    >>> round(velocity_error_std(f, np.full(f.size, 2.0), dt_s=1.0, cutoff_hz=None), 3)
-    0.707
-    """
-    f = _as_1d("f_hz", f_hz)
-    p = _as_1d("error_psd", error_psd)
-    g = _filter_power(f, cutoff_hz, dt_s, order) * centred_difference_power(f, dt_s=dt_s)
-    return float(np.sqrt(_integrate(f, p * g)))
-
-
-def acceleration_error_std(f_hz, error_psd, *, dt_s: float, cutoff_hz: float | None, order: int = 5) -> float:
-    """Standard deviation of the acceleration error (m/s^2) of the eq. 42 stencil after filtering.
-
-    ``sigma_a^2 = int P_E(f) |H(f)|^4 (4 sin^2(pi f dt) / dt^2)^2 df``.
-    """
-    f = _as_1d("f_hz", f_hz)
-    p = _as_1d("error_psd", error_psd)
-    g = _filter_power(f, cutoff_hz, dt_s, order) * second_difference_power(f, dt_s=dt_s)
-    return float(np.sqrt(_integrate(f, p * g)))
-
-
-def filtered_position_error_std(f_hz, error_psd, *, dt_s: float, cutoff_hz: float | None, order: int = 5) -> float:
-    """Standard deviation (m) of the position error left after the zero-phase filter.
-
-    ``int P_E(f) |H(f)|^4 df``, over the frequencies the spectrum resolves
-    (above ``1 / segment``; a slow wander below it is not counted).
-    """
-    f = _as_1d("f_hz", f_hz)
-    p = _as_1d("error_psd", error_psd)
-    return float(np.sqrt(_integrate(f, p * _filter_power(f, cutoff_hz, dt_s, order))))
-
-
-# --------------------------------------------------------------------------- Allan
-def allan_deviation(x_m, *, fs_hz: float, taus: str | Sequence = "octave") -> dict[str, np.ndarray]:
-    """Overlapping Allan deviation of a position-error series (m), with allantools.
-
-    The position error is the averaged quantity (``allantools.oadev`` with
-    ``data_type="freq"``): ``sigma_A^2(tau) = 1/2 <(xbar_{k+1} - xbar_k)^2>`` with
-    ``xbar_k`` consecutive ``tau``-averages of the error, so ``sigma_A`` is in
-    metres; white noise of std ``s`` gives ``s / sqrt(tau fs)``.  The curve's
-    minimum is the averaging time beyond which the error wanders (coloured
-    noise) rather than averages down.
-
-    Returns
-    -------
-    dict
-        ``tau_s``, ``adev_m``, ``adev_err_m`` (allantools' 1-sigma error
-        ``adev / sqrt(n)``) and ``n`` (number of pairs) per averaging time.
-    """
-    import allantools
-
-    x = _as_1d("x_m", x_m)
-    if x.size < 3:
-        raise AnalysisError(f"the Allan deviation needs at least 3 samples, got {x.size}")
-    t, ad, err, n = allantools.oadev(x - x.mean(), rate=float(fs_hz), data_type="freq", taus=taus)
-    return {"tau_s": np.asarray(t), "adev_m": np.asarray(ad), "adev_err_m": np.asarray(err),
-            "n": np.asarray(n)}
-
-
 # --------------------------------------------------------------------------- fitness
 def repeat_fraction(a, b) -> float:
     """Fraction of consecutive samples whose ``(a, b)`` equals the previous sample's exactly.
@@ -989,7 +443,8 @@ def fitness_warnings(checks: dict, params: NoiseParams) -> list[dict]:
     n2 = checks.get("n_fix_2d", 0)
     if n2:
         w.append({"code": "fix_2d", "message": (
-            f"{n2} of {checks.get('n_rows')} fixes ({100 * n2 / max(checks.get('n_rows', 1), 1):.0f} %) are 2-D "
+            f"{n2} of {checks.get('n_rows')} fixes "
+            f"({100 * n2 / max(checks.get('n_rows', 1), 1):.0f} %) are 2-D "
             "fixes (altitude held): their errors are not representative of 3-D fixes")})
     nd = checks.get("n_duplicate_epochs", 0)
     if nd:
@@ -1068,7 +523,8 @@ def _receiver_checks(g: pd.DataFrame, params: NoiseParams):
     }
 
 
-def deployment_runs(deployment: pd.DataFrame, *, max_fill_s: float) -> tuple[list[list[np.ndarray]], float, str]:
+def deployment_runs(deployment: pd.DataFrame, *,
+                    max_fill_s: float) -> tuple[list[list[np.ndarray]], float, str]:
     """Detrended continuous runs of a deployment's displacement signal.
 
     Uses ``easting``/``northing`` (``x``/``y`` if those are absent) of the fixes
@@ -1146,7 +602,8 @@ def _analyse_receiver(rid: str, g: pd.DataFrame, p: NoiseParams) -> dict:
     r = _receiver_checks(g, p)
     ck = r["checks"]
     if ck["n_used"] - ck["n_outliers"] < 2:
-        return {"checks": ck, "warnings": [_warn("no_fixes", f"{rid}: fewer than 2 usable fixes; receiver skipped")]}
+        return {"checks": ck,
+                "warnings": [_warn("no_fixes", f"{rid}: fewer than 2 usable fixes; receiver skipped")]}
     keep = ~r["out"]
     st = position_statistics(r["e"][keep], r["n"][keep])
     dt = sampling_interval_s(r["t"])
@@ -1167,11 +624,13 @@ def _analyse_receiver(rid: str, g: pd.DataFrame, p: NoiseParams) -> dict:
     if r["lat"] is not None:
         lat_mean = float(np.nanmean(r["lat"]))
         lon_mean = float(np.nanmean(r["lon"]))
-        q = quantisation_m(lat_mean, resolution_arcmin=p.resolution_arcmin)
+        q: tuple[float | None, float | None] = quantisation_m(lat_mean, resolution_arcmin=p.resolution_arcmin)
         det = detect_resolution_arcmin(r["lat"], r["lon"])
-        qd = quantisation_m(lat_mean, resolution_arcmin=det) if det else (None, None)
+        qd: tuple[float | None, float | None] = (
+            quantisation_m(lat_mean, resolution_arcmin=det) if det else (None, None))
     else:
-        lat_mean, lon_mean, q, det, qd = None, None, (None, None), None, (None, None)
+        lat_mean, lon_mean, det = None, None, None
+        q, qd = (None, None), (None, None)
     return {
         "start_time": r["t0"].isoformat(),
         **st,
@@ -1207,7 +666,8 @@ def _error_spectra(good: dict, p: NoiseParams):
     if reduced:
         nper = int(longest)
     if nper < 8:
-        raise AnalysisError(f"the longest continuous run has only {longest} samples; too short for a spectrum")
+        raise AnalysisError(
+            f"the longest continuous run has only {longest} samples; too short for a spectrum")
     spec = {ax: pooled_welch([x["values"][i] for x in runs], fs_hz=fs, nperseg=nper, confidence=p.confidence)
             for i, ax in enumerate(AXES)}
     return spec, runs, dt, reduced, warns
@@ -1301,14 +761,166 @@ def _processing_errors(spec: dict, dt_s: float, cutoff_hz: float | None, order: 
     for ax in AXES:
         keep = spec[ax].frequency_hz <= nyq + 1e-12
         f, pe = spec[ax].frequency_hz[keep], spec[ax].psd[keep]
-        kw = {"dt_s": dt_s, "order": order}
-        out["vel"][ax] = velocity_error_std(f, pe, cutoff_hz=cutoff_hz, **kw)
-        out["vel_raw"][ax] = velocity_error_std(f, pe, cutoff_hz=None, **kw)
-        out["acc"][ax] = acceleration_error_std(f, pe, cutoff_hz=cutoff_hz, **kw)
-        out["acc_raw"][ax] = acceleration_error_std(f, pe, cutoff_hz=None, **kw)
-        out["pos"][ax] = filtered_position_error_std(f, pe, cutoff_hz=cutoff_hz, **kw)
-        out["table"][ax] = [velocity_error_std(f, pe, cutoff_hz=fc, **kw) for fc in table_fc]
+        out["vel"][ax] = velocity_error_std(f, pe, cutoff_hz=cutoff_hz, dt_s=dt_s, order=order)
+        out["vel_raw"][ax] = velocity_error_std(f, pe, cutoff_hz=None, dt_s=dt_s, order=order)
+        out["acc"][ax] = acceleration_error_std(f, pe, cutoff_hz=cutoff_hz, dt_s=dt_s, order=order)
+        out["acc_raw"][ax] = acceleration_error_std(f, pe, cutoff_hz=None, dt_s=dt_s, order=order)
+        out["pos"][ax] = filtered_position_error_std(f, pe, cutoff_hz=cutoff_hz, dt_s=dt_s, order=order)
+        out["table"][ax] = [velocity_error_std(f, pe, cutoff_hz=fc, dt_s=dt_s, order=order) for fc in table_fc]
     out["table"]["cutoff_hz"] = table_fc
+    return out
+
+
+def _doppler_runs(g: pd.DataFrame, p: NoiseParams, dt: float):
+    """Doppler velocity (m/s) of one stationary receiver on the regular grid: runs, samples, QC counts."""
+    from driftproc.stages.velocity import doppler_east_north, doppler_qc
+
+    g = g.sort_values("time", kind="stable")
+    t = _time_s(g["time"])
+    rej = g["rejected"].to_numpy(dtype=bool) if "rejected" in g else np.zeros(len(g), bool)
+    use = ~rej & ~pd.Series(t).duplicated().to_numpy()
+    u, v = doppler_east_north(*(g[c].to_numpy(dtype=float) if c in g.columns else None
+                                for c in ("sog", "cog", "vel_e", "vel_n")))
+    t, u, v = t[use], u[use], v[use]
+    q = doppler_qc(u, v)
+    u = np.where(q["bad"], np.nan, u)
+    v = np.where(q["bad"], np.nan, v)
+    runs = regular_runs(t, [u, v], dt_s=dt, max_fill_s=p.max_fill_s)
+    ok = np.isfinite(u) & np.isfinite(v)
+    return runs, u[ok], v[ok], {k: q[k] for k in ("missing", "stale", "spikes", "too_fast")}
+
+
+def doppler_error_analysis(track: pd.DataFrame, position_spectra: dict, *, dt_s: float, params: NoiseParams,
+                           deployment_info: dict | None = None) -> dict | None:
+    """Velocity error of the receiver's Doppler velocity, measured on a stationary log.
+
+    A still receiver's Doppler velocity (RMC speed and course, UBX velN/velE,
+    :func:`driftproc.stages.velocity.doppler_east_north`) is its velocity error.
+    Next to it, the velocity error the paper's method leaves, predicted from the
+    position-error spectrum ``P_E``: centred differences give
+    ``S_P(f) = P_E(f) sin^2(2 pi f dt) / dt^2`` (eq. 36), while the Doppler error
+    ``S_D(f)`` is measured directly (no differencing).  After the zero-phase
+    filter of cutoff ``f_c`` the error standard deviations are
+    ``sqrt(int S |H|^4 df)``, tabulated per cutoff for both.
+
+    ``crossover_hz`` is the first frequency, from the lowest up, where ``S_D``
+    falls below ``S_P`` (``driftproc velocity --source fused --crossover-hz``
+    should be at or above it; ``None`` when the Doppler error is already the
+    smaller at the lowest resolved frequency, listed as ``crossover_below_hz``).
+    With a deployment, the Doppler cutoff is where the deployment's velocity
+    signal ``(2 pi f)^2 P_signal(f)`` falls below ``threshold * S_D`` (eq. 45
+    without the differencing coefficient); the positions' cutoff is the paper's.
+
+    Returns
+    -------
+    dict or None
+        None when the log has no Doppler fields; ``{"skipped": reason}`` when
+        they hold no measurement (nearly all exact zeros: static hold); else ``n_samples``,
+        ``mean_east_m_s``, ``mean_north_m_s`` (bias), ``std_east_m_s``,
+        ``std_north_m_s``, ``rms_speed_m_s``, ``speed_p95_m_s``, ``qc`` counts,
+        ``spectra`` (``frequency_hz``, ``doppler_psd_{axis}_m2_s2_hz``,
+        ``positions_psd_{axis}_m2_s2_hz``), ``velocity_error_std_by_cutoff_m_s``
+        (``cutoff_hz`` and per source and axis), ``velocity_error_std_unfiltered_m_s``,
+        ``crossover_hz``, ``cutoff_doppler_hz`` and ``fields`` (per receiver, with rates).
+    """
+    from driftproc.analysis.error_budget import (
+        butterworth_zero_phase_power,
+        centred_difference_power,
+    )
+    from driftproc.stages.velocity import doppler_fields
+
+    fields = doppler_fields(track.assign(drifter=track["drifter"]) if "drifter" in track else
+                            track.assign(drifter="receiver"))
+    if not any(r["fields"] for r in fields.values()):
+        return None
+    tr = track if "drifter" in track else track.assign(drifter="receiver")
+    runs, us, vs, qc = [], [], [], {"missing": 0, "stale": 0, "spikes": 0, "too_fast": 0}
+    for rid, g in tr.groupby("drifter", sort=True):
+        if not fields.get(str(rid), {}).get("fields"):
+            continue
+        r, u, v, q = _doppler_runs(g, params, dt_s)
+        runs += r
+        us.append(u)
+        vs.append(v)
+        for k in qc:
+            qc[k] += q[k]
+    u, v = np.concatenate(us), np.concatenate(vs)
+    if u.size < 2:
+        return {"skipped": "the Doppler velocity has fewer than 2 usable samples"}
+    zero = float(np.mean((u == 0) & (v == 0)))
+    if zero > params.static_hold_fraction:
+        return {"skipped": (
+            f"{100 * zero:.0f} % of the Doppler velocities are exactly zero: the receiver holds its "
+            "velocity at zero when still (static hold) or the logger writes no speed; its Doppler "
+            "error cannot be measured from this log")}
+    nper = position_spectra["easting"].nperseg
+    fs = 1.0 / dt_s
+    long_runs = [r for r in runs if r["time_s"].size >= nper]
+    if not long_runs:
+        raise AnalysisError(
+            f"no continuous run of Doppler velocity is {nper * dt_s:g} s long (the Welch segment)")
+    f = position_spectra["easting"].frequency_hz
+    keep = f <= 0.5 * fs + 1e-12
+    f = f[keep]
+    D2 = centred_difference_power(f, dt_s=dt_s)
+    out: dict[str, Any] = {
+        "fields": fields,
+        "n_samples": int(u.size),
+        "mean_east_m_s": float(np.mean(u)),
+        "mean_north_m_s": float(np.mean(v)),
+        "std_east_m_s": float(np.std(u, ddof=1)),
+        "std_north_m_s": float(np.std(v, ddof=1)),
+        "rms_speed_m_s": float(np.sqrt(np.mean(u * u + v * v))),
+        "speed_p95_m_s": float(np.quantile(np.hypot(u, v), 0.95)),
+        "qc": qc,
+        "spectra": {"frequency_hz": f},
+    }
+    table_fc = [fc for fc in _TABLE_CUTOFFS_HZ if fc < 0.5 * fs]
+    by = {"cutoff_hz": table_fc}
+    unf: dict[str, dict] = {"doppler": {}, "positions": {}}
+    ratio_parts = []
+    for i, (ax, vax) in enumerate((("easting", "east"), ("northing", "north"))):
+        sd = pooled_welch([r["values"][i] for r in long_runs], fs_hz=fs, nperseg=nper,
+                          confidence=params.confidence).psd[keep]
+        sp = position_spectra[ax].psd[keep] * D2
+        out["spectra"][f"doppler_psd_{vax}_m2_s2_hz"] = sd
+        out["spectra"][f"positions_psd_{vax}_m2_s2_hz"] = sp
+        ratio_parts.append((sd, sp))
+
+        def std(S, fc):
+            g = np.ones_like(f) if fc is None else butterworth_zero_phase_power(
+                f, cutoff_hz=fc, fs_hz=fs, order=params.filter_order)
+            return float(np.sqrt(np.trapezoid(np.r_[0.0, S * g], np.r_[0.0, f])))
+
+        by[f"doppler_{vax}"] = [std(sd, fc) for fc in table_fc]
+        by[f"positions_{vax}"] = [std(sp, fc) for fc in table_fc]
+        unf["doppler"][vax] = std(sd, None)
+        unf["positions"][vax] = std(sp, None)
+    out["velocity_error_std_by_cutoff_m_s"] = by
+    out["velocity_error_std_unfiltered_m_s"] = unf
+    sd_tot = ratio_parts[0][0] + ratio_parts[1][0]
+    sp_tot = ratio_parts[0][1] + ratio_parts[1][1]
+    out["crossover_hz"] = out["crossover_below_hz"] = None
+    try:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c = resolvable_cutoff(f, sd_tot / sp_tot, threshold=1.0)
+        out["crossover_hz"] = float(c.cutoff_hz) if c.rule == "first_downcrossing" else None
+        out["crossover_below_hz"] = float(f[0]) if c.rule == "below_at_lowest" else None
+    except AnalysisError:  # no finite ratio (e.g. zero spectra)
+        pass
+    out["cutoff_doppler_hz"] = None
+    if deployment_info is not None:
+        fd = deployment_info["frequency_hz"]
+        sig = (2 * np.pi * fd) ** 2 * (deployment_info["signal_psd_easting_m2_hz"]
+                                        + deployment_info["signal_psd_northing_m2_hz"])
+        noise_d = np.interp(fd, f, sd_tot, left=np.nan, right=np.nan)
+        try:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                cd = resolvable_cutoff(fd, sig / noise_d, threshold=params.threshold)
+            out["cutoff_doppler_hz"] = float(cd.cutoff_hz) if np.isfinite(cd.cutoff_hz) else None
+            out["cutoff_doppler_rule"] = cd.rule
+        except AnalysisError:
+            out["cutoff_doppler_rule"] = "no finite ratio"
     return out
 
 
@@ -1412,8 +1024,9 @@ def analyse_stationary(
         **{k: pooled[k] for k in ("std_easting_m", "std_northing_m", "r95_easting_m", "r95_northing_m",
                                   "r95_m", "cep50_m", "drms_m", "twodrms_m")},
         "quantisation_resolution_arcmin": p.resolution_arcmin,
-        **{k: rec0[k] for k in ("quantisation_easting_m", "quantisation_northing_m", "detected_resolution_arcmin",
-                                "detected_quantisation_easting_m", "detected_quantisation_northing_m")},
+        **{k: rec0[k] for k in ("quantisation_easting_m", "quantisation_northing_m",
+                                "detected_resolution_arcmin", "detected_quantisation_easting_m",
+                                "detected_quantisation_northing_m")},
         "cutoff_hz": cutoff if np.isfinite(cutoff) else None,
         "cutoff_source": source,
         "cutoff_rule": rule,
@@ -1433,23 +1046,27 @@ def analyse_stationary(
         "welch": {
             "window": "hann", "overlap": 0.5, "detrend": "linear per segment",
             "segment_s": nper * dt, "nperseg": nper, "n_segments": spec["easting"].n_segments,
-            "n_runs": spec["easting"].n_runs, "dof": float(spec["easting"].dof[0]), "confidence": p.confidence,
+            "n_runs": spec["easting"].n_runs, "dof": float(spec["easting"].dof[0]),
+            "confidence": p.confidence,
             "frequency_resolution_hz": 1.0 / (nper * dt),
         },
         "spectra": {"frequency_hz": spec["easting"].frequency_hz},
         "fde": {
             "frequency_hz": f_fde,
             "c_velocity": fde_coefficient_velocity(f_fde, dt_s=dt_proc),
-            "c_acceleration": fde_coefficient_acceleration(f_fde, dt_s=dt_proc, stencil=p.acceleration_stencil),
+            "c_acceleration": fde_coefficient_acceleration(f_fde, dt_s=dt_proc,
+                                                           stencil=p.acceleration_stencil),
             "acceleration_stencil": p.acceleration_stencil,
         },
         "snr": dep["snr"] if dep is not None else None,
         "allan": _allan_longest(runs, dt),
         "checks": {k: int(sum(r["checks"].get(k, 0) for r in receivers.values()))
-                   for k in ("n_rows", "n_rejected", "n_duplicate_epochs", "n_fix_2d", "n_outliers", "n_filled")},
+                   for k in ("n_rows", "n_rejected", "n_duplicate_epochs", "n_fix_2d", "n_outliers",
+                             "n_filled")},
         "warnings": warnings,
         "parameters": p.to_dict(),
-        "receivers": {k: {kk: vv for kk, vv in v.items() if not kk.startswith("_")} for k, v in receivers.items()},
+        "receivers": {k: {kk: vv for kk, vv in v.items() if not kk.startswith("_")}
+                      for k, v in receivers.items()},
     }
     for ax in AXES:
         report["spectra"][f"error_psd_{ax}_m2_hz"] = spec[ax].psd
@@ -1457,6 +1074,12 @@ def analyse_stationary(
         report["spectra"][f"error_ci_high_{ax}_m2_hz"] = spec[ax].ci_high
     if dep is not None:
         report["deployment"] = dep["info"]
-    rid = np.concatenate([np.full(rec["_dev"][0].size, k, dtype=object) for k, rec in good.items()])
-    report["_scatter"] = {"easting_m": pe, "northing_m": pn, "receiver": rid}
+    dop = doppler_error_analysis(tr, spec, dt_s=dt, params=p,
+                                 deployment_info=dep["info"] if dep is not None else None)
+    if dop is not None and "skipped" in dop:
+        warnings.append(_warn("doppler_skipped", dop["skipped"]))
+        dop = None
+    report["doppler"] = dop
+    rids = np.concatenate([np.full(rec["_dev"][0].size, k, dtype=object) for k, rec in good.items()])
+    report["_scatter"] = {"easting_m": pe, "northing_m": pn, "receiver": rids}
     return report

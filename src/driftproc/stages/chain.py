@@ -114,6 +114,9 @@ def _resolve(stage: str, params: dict | None, meta: StageMeta | None, where: str
     frame = (meta.frame if meta is not None else None) or None
     if stage in ("surfing", "velocity") and frame and frame.get("shore_normal_deg") is not None:
         kw["shore_normal_deg"] = float(frame["shore_normal_deg"])
+    if stage == "velocity":  # the Doppler velocity gets the positions' filter
+        kw["filter_cutoff_hz"] = _filter_cutoff(meta)
+        kw["filter_order"] = _filter_order(meta)
     if stage == "velocity" and noise is not None:
         if "velocity_error_std_ms" not in noise:
             raise InputError(f"{full['noise_report']}: noise report has no 'velocity_error_std_ms'")
@@ -133,6 +136,17 @@ def _filter_cutoff(meta: StageMeta | None) -> float | None:
             except (TypeError, ValueError):
                 return None
     return None
+
+
+def _filter_order(meta: StageMeta | None) -> int:
+    """The Butterworth order the filter stage used (5 when unknown)."""
+    for rec in reversed(meta.history if meta is not None else []):
+        if rec.get("stage") == "filter":
+            try:
+                return int(rec.get("parameters", {}).get("order", 5))
+            except (TypeError, ValueError):
+                return 5
+    return 5
 
 
 def velocity_errors_for_cutoff(noise: dict, cutoff_hz: float | None) -> dict:
@@ -381,7 +395,17 @@ def format_velocity_report(rep: dict) -> str:
     """The velocity stage's report as text (what ``driftproc velocity`` prints)."""
     ms = rep.get("mean_speed_ms")
     mx = rep.get("max_speed_ms")
-    return (
-        f"velocity: {rep['scheme']} differences, {rep['samples_with_velocity']} samples with a velocity"
+    src = rep.get("source", "positions")
+    how = f"{rep['scheme']} differences" if src == "positions" else f"source {src}"
+    lines = [
+        f"velocity: {how}, {rep['samples_with_velocity']} samples with a velocity"
         + (f", mean speed {ms:.3f} m/s, max {mx:.3f} m/s" if ms is not None else "")
-    )
+    ]
+    for d, r in (rep.get("doppler_fields") or {}).items():  # what each drifter's receiver measured
+        rate = f" at {r['rate_hz']:.3g} Hz" if r.get("rate_hz") else ""
+        lines.append(f"  {d}: receiver velocity {', '.join(r['fields']) or 'none'}{rate}")
+    if rep.get("doppler_qc"):
+        q = rep["doppler_qc"]
+        lines.append(f"  Doppler QC: {q['missing']} missing, {q['stale']} stale, {q['spikes']} spikes, "
+                     f"{q['too_fast']} too fast; {q['filled']} samples interpolated")
+    return "\n".join(lines)
