@@ -232,20 +232,20 @@ def corrupt(data: bytes, kinds, rate: float, seed: int) -> Corrupted:
         pos = np.sort(rng.choice(len(out), size=min(k, len(out)), replace=False)) if k else np.empty(0, int)
         for q in pos:
             out[q] ^= 1 << int(rng.integers(8))
-        for origin, a, b, p in spans:
+        for _origin, a, b, p in spans:
             j = np.searchsorted(pos, a)
             if j < len(pos) and pos[j] < b:
                 p[3] = True
     if "truncate" in kinds and len(out):
         cut = int(len(out) * (1 - rate))
         del out[cut:]
-        for origin, a, b, p in spans:
+        for _origin, _a, b, p in spans:
             if b > cut:
                 p[3] = True
     # a line is intact when every one of its content pieces is untouched and complete
     state: dict[int, bool] = {}
     start: dict[int, int] = {}
-    for origin, a, b, p in spans:
+    for origin, a, _b, p in spans:
         if origin < 0:
             continue
         state[origin] = state.get(origin, True) and not p[3]

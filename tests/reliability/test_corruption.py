@@ -88,7 +88,8 @@ def expected_epoch(clean: pd.DataFrame, fix):
     return row["time"], float(row["lat"]), float(row["lon"])
 
 
-_DATED = re.compile(rb"^\$[A-Z0-9]{2,3}?(RMC,[^,]*,[^,]*,[^,]*,[^,]*,[^,]*,[^,]*,[^,]*,[^,]*,\d{6},|ZDA,[^,]*,\d\d,\d\d,\d{4},)")
+_DATED = re.compile(rb"^\$[A-Z0-9]{2,3}?(RMC,[^,]*,[^,]*,[^,]*,[^,]*,[^,]*,[^,]*,[^,]*,[^,]*,\d{6},"
+                    rb"|ZDA,[^,]*,\d\d,\d\d,\d{4},)")
 
 
 def date_sentences(data: bytes) -> list[bytes]:

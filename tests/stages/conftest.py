@@ -7,7 +7,8 @@ import pandas as pd
 import pytest
 
 
-def make_track(n=600, *, drifter="D1", dt_s=1.0, u=0.3, v=-0.1, noise_m=0.0, seed=0, drop=(), t0="2024-03-01T00:00:00Z"):
+def make_track(n=600, *, drifter="D1", dt_s=1.0, u=0.3, v=-0.1, noise_m=0.0, seed=0, drop=(),
+               t0="2024-03-01T00:00:00Z"):
     """A track at constant velocity (u, v) m/s, optional white noise, ``drop``: slot indices removed."""
     rng = np.random.default_rng(seed)
     k = np.arange(n)

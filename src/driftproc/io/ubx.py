@@ -55,13 +55,14 @@ from __future__ import annotations
 import struct
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from driftproc.errors import InputError, ParseError
 from driftproc.io.base import ReadResult, make_raw
-from driftproc.schema import Flag, FixQuality
+from driftproc.schema import FixQuality, Flag
 
 __all__ = ["read_ubx", "ubx_fix_quality"]
 
@@ -265,7 +266,7 @@ def read_ubx(path) -> ReadResult:
             except (AttributeError, TypeError) as err:  # a message of an unexpected version
                 on_error(err)
     n_records = sum(messages.values()) + sum(bad.values())
-    info: dict[str, object] = {"messages": dict(messages), "ignored": {}}
+    info: dict[str, Any] = {"messages": dict(messages), "ignored": {}}
     warnings: list[str] = []
     if bad:
         warnings.append(

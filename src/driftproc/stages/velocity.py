@@ -420,11 +420,13 @@ def doppler_fields(df: pd.DataFrame) -> dict:
     # measurement (a receiver's Doppler speed of a drifter in water is never 0.000 for a whole
     # deployment; static-hold receivers report 0 only when stationary): treat it as absent.
     placeholder = {}
-    for name, have, speed in (("vel_e/vel_n", have_uv, None if cols["vel_e"] is None else
-                               np.hypot(np.nan_to_num(cols["vel_e"]), np.nan_to_num(cols["vel_n"]))),
-                              ("sog/cog", have_sc, None if cols["sog"] is None else np.nan_to_num(cols["sog"]))):
-        if speed is None:
-            continue
+    ve, vn, sog = cols["vel_e"], cols["vel_n"], cols["sog"]
+    pairs = []
+    if ve is not None and vn is not None:
+        pairs.append(("vel_e/vel_n", have_uv, np.hypot(np.nan_to_num(ve), np.nan_to_num(vn))))
+    if sog is not None:
+        pairs.append(("sog/cog", have_sc, np.nan_to_num(sog)))
+    for name, have, speed in pairs:
         nonzero = np.bincount(codes, weights=have & (speed != 0), minlength=k)
         finite = np.bincount(codes, weights=have, minlength=k)
         only_zero = (finite > 0) & (nonzero == 0)

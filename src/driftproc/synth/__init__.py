@@ -17,8 +17,8 @@ formulas:
 See ``docs/sample_data.md``.
 """
 
-from driftproc.synth.benchmark import write_benchmark_nmea, write_deployment_tree
 from driftproc.synth.beach import PlanarBeach, bore_speed_m_s
+from driftproc.synth.benchmark import write_benchmark_nmea, write_deployment_tree
 from driftproc.synth.currents import RipCurrentField
 from driftproc.synth.deployment import (
     Deployment,
@@ -30,8 +30,8 @@ from driftproc.synth.deployment import (
     write_truth,
 )
 from driftproc.synth.frame import CITY_BEACH, ShoreFrame
-from driftproc.synth.logger import LoggerModel
 from driftproc.synth.gps_error import GpsErrorModel, gauss_markov, gps_error
+from driftproc.synth.logger import LoggerModel
 from driftproc.synth.nmea import nmea_checksum, render_epochs
 from driftproc.synth.sample import SAMPLE_SEED, make_sample_data
 from driftproc.synth.stationary import StationaryConfig, StationaryTest, simulate_stationary, write_stationary

@@ -1,5 +1,6 @@
 """Atomic file writes for the generator: thin wrappers over :func:`driftproc.io.stagefile.atomic_write`
-(a temporary file in the destination folder, fsync, then ``os.replace``)."""
+(a temporary file in the destination folder, fsync, then ``os.replace``).
+"""
 
 from __future__ import annotations
 

@@ -34,6 +34,7 @@ import hashlib
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -539,7 +540,7 @@ def simulate_deployment(config: DeploymentConfig | None = None, *, seed: int = 0
 
 def _fill_counts(dep: Deployment) -> None:
     """Line counts and corrupt-line records (rendering is deterministic, so do it once here)."""
-    tot = {"epochs": 0, "fixes_logged": 0, "nofix_epochs": 0, "dropouts": 0, "dropout_epochs": 0,
+    tot: dict[str, Any] = {"epochs": 0, "fixes_logged": 0, "nofix_epochs": 0, "dropouts": 0, "dropout_epochs": 0,
            "dropouts_longer_than_10s": 0, "surfing_bursts": 0, "surfing_seconds": 0, "corrupt_lines": 0,
            "lines": 0}
     kinds = dict.fromkeys(CORRUPTION_KINDS, 0)

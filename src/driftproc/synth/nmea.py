@@ -30,6 +30,8 @@ computed).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -139,7 +141,7 @@ def _hemi(x: NDArray, neg: bytes, pos: bytes) -> NDArray:
 class _Sentence:
     """A sentence matrix with the column indices of its garbage slots and ``*``."""
 
-    def __init__(self, blocks: list[NDArray | str]):
+    def __init__(self, blocks: Sequence[NDArray | str]):
         # "SLOT" entries reserve garbage columns; "*" marks the end of the checksummed body
         n = next(b.shape[0] for b in blocks if not isinstance(b, str))
         cols, self.slots, pos = [], [], 0
@@ -209,7 +211,6 @@ def render_epochs(ep: dict[str, NDArray], corrupt: dict[str, NDArray] | None = N
         ``n_lines`` and ``corrupt_line`` (1-based line number of each corruption,
         in the order of ``corrupt``).
     """
-    n = ep["t_s"].size
     fix = np.asarray(ep["fix"], bool)
     t = np.asarray(ep["t_s"], np.int64)
     hms, date = _hms(t), _ddmmyy(t)
@@ -230,7 +231,8 @@ def render_epochs(ep: dict[str, NDArray], corrupt: dict[str, NDArray] | None = N
             _const(b"$GPRMC,", nf), hms[f_idx], _const(b",A,", nf), "SLOT", format_ddmm(lat, 2), _const(b",", nf),
             _hemi(lat, b"S", b"N"), _const(b",", nf), format_ddmm(lon, 3), _const(b",", nf),
             _hemi(lon, b"W", b"E"), _const(b",", nf), _number(ep["sog_knots"][f_idx], 3, 3), _const(b",", nf),
-            _number(np.rint(np.mod(ep["cog_deg"][f_idx], 360.0) * 100.0) % 36000 / 100.0, 2, 3), _const(b",", nf), date[f_idx], _const(b",,,A", nf), "SLOT",
+            _number(np.rint(np.mod(ep["cog_deg"][f_idx], 360.0) * 100.0) % 36000 / 100.0, 2, 3), _const(b",", nf),
+            date[f_idx], _const(b",,,A", nf), "SLOT",
         ])
         objs[(1, 0)], objs[(1, 1)] = (gga, f_idx), (rmc, f_idx)
     if z_idx.size:
@@ -240,7 +242,8 @@ def render_epochs(ep: dict[str, NDArray], corrupt: dict[str, NDArray] | None = N
                           _const(b",,,N", nz)])
         objs[(0, 0)], objs[(0, 1)] = (gga0, z_idx), (rmc0, z_idx)
     # corruptions (only on fix sentences)
-    c_epoch = np.zeros(0, np.int64) if corrupt is None else np.asarray(corrupt["epoch"], np.int64)
+    corrupt = corrupt if corrupt is not None else {"epoch": np.zeros(0, np.int64)}
+    c_epoch = np.asarray(corrupt["epoch"], np.int64)
     if c_epoch.size:
         if not fix[c_epoch].all():
             raise ValueError("corruptions must target epochs with a fix")
@@ -319,8 +322,10 @@ def _gsa_gsv(t: NDArray, epoch_idx: NDArray, n_sats: NDArray, hdop: NDArray, sky
             present = s < n_view[sel]
             sc = min(s, prn.shape[1] - 1)
             blk = np.concatenate([
-                _const(b",", ns), _digits(prn[sel, sc], 2), _const(b",", ns), _digits(np.rint(np.maximum(el[sel, sc], 0)).astype(np.int64), 2),
-                _const(b",", ns), _digits(np.rint(az[sel, sc]).astype(np.int64) % 360, 3), _const(b",", ns), _digits(snr[sel, sc], 2),
+                _const(b",", ns), _digits(prn[sel, sc], 2),
+                _const(b",", ns), _digits(np.rint(np.maximum(el[sel, sc], 0)).astype(np.int64), 2),
+                _const(b",", ns), _digits(np.rint(az[sel, sc]).astype(np.int64) % 360, 3),
+                _const(b",", ns), _digits(snr[sel, sc], 2),
             ], axis=1)
             blk[~present] = 0
             b.append(blk)

@@ -8,8 +8,6 @@ versions.
 from __future__ import annotations
 
 import hashlib
-import json
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +16,7 @@ from driftproc.errors import OutputError
 from driftproc.synth._atomic import atomic_write_text
 from driftproc.synth.currents import RipCurrentField
 from driftproc.synth.deployment import DeploymentConfig, SurfingModel, simulate_deployment, write_nmea, write_truth
-from driftproc.synth.frame import CITY_BEACH, ShoreFrame
+from driftproc.synth.frame import ShoreFrame
 from driftproc.synth.stationary import StationaryConfig, simulate_stationary, write_stationary
 from driftproc.synth.waves import WaveField
 
@@ -107,7 +105,8 @@ def _readme(out: Path, written: list[Path], metas: dict, seed: int) -> str:
             # a Parquet file's bytes depend on the pyarrow build that wrote it (its size and hash
             # differ across versions although the table is equal): list its shape instead
             md = pq.read_metadata(p)
-            rows.append(f"| `{p.relative_to(out)}` | Parquet table, {md.num_rows:,} rows x {md.num_columns} columns | - |")
+            rows.append(f"| `{p.relative_to(out)}` | Parquet table, {md.num_rows:,} rows x {md.num_columns} columns "
+                        "| - |")
         else:
             rows.append(f"| `{p.relative_to(out)}` | {p.stat().st_size:,} | `{_sha(p)}` |")
     dep_lines = []
@@ -126,7 +125,8 @@ def _readme(out: Path, written: list[Path], metas: dict, seed: int) -> str:
         for did, d in m["drifters"].items():
             dep_lines.append(f"  * `{did}.nmea`: {d['power_on']} to {d['end']}, release at x = {d['release_x_m']} m, "
                              f"y = {d['release_y_m']} m; {d['fixes_logged']} fixes, {d['dropouts']} dropouts "
-                             f"(max {max(d['dropout_lengths_s'], default=0)} s), {len(d['surfing_bursts'])} surfing burst(s), "
+                             f"(max {max(d['dropout_lengths_s'], default=0)} s), "
+                             f"{len(d['surfing_bursts'])} surfing burst(s), "
                              f"{len(d['corrupt_lines'])} corrupt lines.")
     s = metas["stationary"]
     g = s["gps_error_std_m"]

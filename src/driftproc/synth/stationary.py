@@ -88,8 +88,8 @@ def simulate_stationary(config: StationaryConfig | None = None, *, seed: int = 0
     t0 = int(np.datetime64(cfg.start_utc, "s").astype(np.int64))
     n = cfg.duration_s
     fr = cfg.frame
-    e0, n0 = fr.local_to_utm(cfg.x_m, cfg.y_m)
-    e0, n0 = float(e0), float(n0)
+    e_arr, n_arr = fr.local_to_utm(cfg.x_m, cfg.y_m)
+    e0, n0 = float(e_arr), float(n_arr)
     lat0, lon0 = (float(v) for v in fr.utm_to_latlon(e0, n0))
     n_nofix = int(rng.integers(cfg.logger.nofix_min, cfg.logger.nofix_max + 1))
     err = gps_error(rng, n, cfg.gps, 1)
