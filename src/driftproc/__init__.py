@@ -34,6 +34,9 @@ _LAZY = {
     "read_stage": "driftproc.io.stagefile",
     "write_stage": "driftproc.io.stagefile",
     "to_xarray": "driftproc.io.export",
+    "grid_from_velocity": "driftproc.analysis.grid",
+    "dispersion_from_velocity": "driftproc.analysis.dispersion",
+    "exits_from_velocity": "driftproc.analysis.exits",
 }
 
 __all__ = ["__version__", *_LAZY]
