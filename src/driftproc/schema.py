@@ -119,6 +119,8 @@ class Flag(enum.IntFlag):
     FIX_2D = 1 << 10  #: 2-D fix (GSA/GNS/UBX mode 2): advisory
     DGPS = 1 << 11  #: differential fix (quality 2), advisory
     RTK = 1 << 12  #: RTK float or fixed (quality 4/5), advisory
+    OUT_OF_WATER = 1 << 13  #: outside every deployment window of its drifter (sheet or automatic)
+    SPIKE = 1 << 14  #: position jump a drifter in water cannot make (leaves its neighbours and returns)
 
 
 FLAG_DESCRIPTIONS: dict[str, str] = {
@@ -135,6 +137,10 @@ FLAG_DESCRIPTIONS: dict[str, str] = {
     "FIX_2D": "2-D fix (advisory)",
     "DGPS": "differential GPS fix (advisory)",
     "RTK": "RTK float or fixed fix (advisory)",
+    "OUT_OF_WATER": "outside every deployment window of its drifter: on land, in a vehicle or carried "
+    "(deployment sheet, or the automatic in-water detection)",
+    "SPIKE": "position spike: the fix leaves its neighbours faster than a drifter in water can move "
+    "(and comes back), or is a receiver's re-acquisition jump",
 }
 
 #: reasons that reject a fix by default
@@ -146,6 +152,8 @@ DEFAULT_REJECT: tuple[str, ...] = (
     "PLACEHOLDER_DATE",
     "TIME_BACKWARDS",
     "DUPLICATE_EPOCH",
+    "OUT_OF_WATER",
+    "SPIKE",
 )
 
 
