@@ -15,7 +15,9 @@ walk       carried to the release point, straight, at 1.1-1.5 m/s
 water      drifting: a leg of :func:`driftproc.synth.deployment.simulate_deployment`
            (rip-current field, wave orbital motion, surfing bursts at the bore
            celerity, submergence dropouts)
-pickup     washed up / picked up at the end of a leg: stationary, 10-40 s
+pickup     washed up / picked up at the end of a leg: stationary, 10-40 s (a leg ends
+           early where the drifter strands in the swash: a current below
+           0.05 m/s for 60 s)
 walk       carried (waded) back up-current to a new release point, then a second
            water leg (a *relaunch*)
 walk       carried back to the car park at the end of the day
@@ -116,6 +118,8 @@ class FieldDayConfig:
     leg_s: tuple[int, int] = (1200, 1800)
     pickup_s: tuple[int, int] = (10, 40)
     land_after_s: tuple[int, int] = (300, 600)
+    strand_speed_m_s: float = 0.05
+    strand_s: float = 60.0
     spikes: tuple[int, int] = (8, 14)
     spike_water_fraction: float = 0.8
     spike_offset_m: tuple[float, float] = (20.0, 2000.0)
@@ -187,6 +191,23 @@ def _line(p0, p1, speed: float) -> tuple[NDArray, NDArray]:
     return p0[0] + f * (p1[0] - p0[0]), p0[1] + f * (p1[1] - p0[1])
 
 
+def _stranded(speed_m_s: NDArray, cfg: "FieldDayConfig") -> int:
+    """Length of a water leg: where the drifter strands, the team picks it up.
+
+    A drifter carried into the swash stops (the simulated current vanishes at
+    the shoreline): once the current at the drifter has stayed below
+    ``strand_speed_m_s`` for ``strand_s`` (after the first 300 s), the leg ends
+    there, as the team walks over and picks the drifter up.
+    """
+    slow = speed_m_s < cfg.strand_speed_m_s
+    k = int(cfg.strand_s)
+    if slow.size <= 300 + k:
+        return slow.size
+    run = np.convolve(slow.astype(np.int64), np.ones(k, np.int64), "valid") == k  # run[i]: slow[i:i+k]
+    hit = np.flatnonzero(run[300:])
+    return slow.size if hit.size == 0 else 300 + int(hit[0]) + k
+
+
 def _minute(t_s: int) -> int:
     return int(np.floor(t_s / 60.0 + 0.5)) * 60
 
@@ -250,6 +271,7 @@ def simulate_fieldday(config: FieldDayConfig | None = None, *, seed: int = 0) ->
         here = park
         for k, leg in enumerate(legs):
             g = leg[(leg["drifter"] == did) & leg["released"].to_numpy()]
+            g = g.iloc[:_stranded(np.hypot(g["u_true"].to_numpy(), g["v_true"].to_numpy()), cfg)]
             e_w, n_w = g["easting_true"].to_numpy(), g["northing_true"].to_numpy()
             xw, yw = fr.utm_to_local(e_w, n_w)
             wx, wy = _line(here, (xw[0], yw[0]), float(rng.uniform(*cfg.walk_speed_m_s)))
