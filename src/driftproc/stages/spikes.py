@@ -1,0 +1,144 @@
+"""Position spikes: fixes a drifter in the water cannot have taken.
+
+A receiver sometimes writes a valid-looking fix (quality 1, normal HDOP)
+tens of metres to kilometres from the truth: one fix, a short run, or the
+first fixes after a re-acquisition.  Nothing in the sentence betrays it; the
+kinematics do.  A drifter in the surfzone moves with the current (< 1 m/s),
+oscillates with the waves (orbital excursions of about 1 m at 8-14 s) and is
+carried shoreward by bores at ``sqrt(g (h + H))`` (2.5-5 m/s) for seconds, in
+one direction.  None of these moves it away from its neighbours and back.
+
+Detector (two passes, vectorised)
+---------------------------------
+1. **Leave and come back** (a Hampel filter with a physical threshold): the
+   running median of easting and northing over a centred window of
+   ``spike_window_s`` (31 s, in time, so a dropout does not stretch it) is
+   the local track; a fix farther than ``spike_distance_m`` (15 m) from it is
+   a spike.  The median of a monotonic run is its centre value, so drift,
+   surfing and any straight motion stay at distance ~0 however fast they are;
+   wave motion and GPS error put a genuine fix within 2-5 m.  A run of up to
+   about half the window (15 fixes at 1 Hz) is caught whole; at a gap's edge,
+   where the window is one-sided, up to about a quarter.
+2. **Jump and stay** (a re-acquisition): between consecutive remaining fixes,
+   a step longer than ``spike_distance_m`` *and* faster than
+   ``spike_speed_m_s`` (10 m/s: twice the fastest bore) is a jump.  The track
+   on the shorter side of the jump, up to the next time gap
+   (longer than ``gap_s``) or jump, is flagged when it lasts at most
+   ``spike_max_s`` (60 s); a jump with long tracks on both sides is reported
+   but nothing is flagged (no way to tell which side is right).
+
+Flagged fixes get ``SPIKE`` (rejected by default), stay in the ingest table
+and are treated as dropouts by the gap stage.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["SpikeParams", "spike_mask", "running_median_time"]
+
+
+@dataclass(frozen=True)
+class SpikeParams:
+    """Thresholds of the spike detector (module docstring; units in the names)."""
+
+    spike_window_s: float = 31.0
+    spike_distance_m: float = 15.0
+    spike_speed_m_s: float = 10.0
+    spike_max_s: float = 60.0
+    gap_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        for k, v in asdict(self).items():
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                raise ValueError(f"spike parameter {k} must be a positive number, got {v!r}")
+
+
+def running_median_time(t_s: np.ndarray, x: np.ndarray, window_s: float) -> np.ndarray:
+    """Running median of ``x`` over a centred window of ``window_s`` seconds of time.
+
+    >>> running_median_time(np.arange(5.0), np.array([0., 1., 90., 3., 4.]), 3.0).tolist()
+    [0.5, 1.0, 3.0, 4.0, 3.5]
+    """
+    idx = pd.to_datetime(np.asarray(t_s, float) * 1e9, utc=False)
+    s = pd.Series(np.asarray(x, float), index=idx)
+    w = pd.Timedelta(seconds=float(window_s))
+    return s.rolling(w, center=True, min_periods=1, closed="both").median().to_numpy()
+
+
+def spike_mask(t_s, e, n, params: SpikeParams | None = None):
+    """Spikes among the fixes of one drifter (in-water fixes, in time order).
+
+    Parameters
+    ----------
+    t_s : ndarray
+        Strictly increasing times, s.
+    e, n : ndarray
+        Easting, northing, m.
+    params : SpikeParams, optional
+
+    Returns
+    -------
+    spike : ndarray of bool
+    events : list of dict
+        One per spike run: ``start``/``end`` indices (inclusive), ``kind``
+        (``"spike"`` or ``"jump"``), ``offset_m`` (largest distance from the
+        local track, or the jump length) and, for a jump not flagged,
+        ``flagged`` False.
+
+    Examples
+    --------
+    >>> t = np.arange(120.0)
+    >>> e = 0.3 * t
+    >>> e[50] += 400.0                      # one fix 400 m off
+    >>> e[80:83] += 60.0                    # a run of three
+    >>> s, ev = spike_mask(t, e, np.zeros_like(e))
+    >>> np.flatnonzero(s).tolist(), [x["kind"] for x in ev]
+    ([50, 80, 81, 82], ['spike', 'spike'])
+    """
+    p = params or SpikeParams()
+    t = np.asarray(t_s, float)
+    e = np.asarray(e, float)
+    n = np.asarray(n, float)
+    m = t.size
+    spike = np.zeros(m, bool)
+    if m < 3:
+        return spike, []
+    me = running_median_time(t, e, p.spike_window_s)
+    mn = running_median_time(t, n, p.spike_window_s)
+    dist = np.hypot(e - me, n - mn)
+    spike = dist > p.spike_distance_m
+    events = []
+    d = np.diff(np.r_[0, spike.astype(np.int8), 0])
+    for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)):  # a handful per day
+        events.append({"start": int(a), "end": int(b - 1), "kind": "spike",
+                       "offset_m": float(np.max(dist[a:b]))})
+    # pass 2: jumps between consecutive remaining fixes
+    ok = np.flatnonzero(~spike)
+    if ok.size >= 2:
+        step = np.hypot(np.diff(e[ok]), np.diff(n[ok]))
+        dt = np.diff(t[ok])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fast = (step > p.spike_distance_m) & (step / dt > p.spike_speed_m_s)
+        jumps = np.flatnonzero(fast)  # jump between ok[j] and ok[j+1]
+        if jumps.size:
+            breaks = np.flatnonzero(dt > p.gap_s)  # gap between ok[j] and ok[j+1]
+            cuts = np.unique(np.r_[breaks, jumps])
+            for j in jumps:  # a few per day at most
+                k = np.searchsorted(cuts, j)
+                left0 = ok[cuts[k - 1] + 1] if k > 0 else ok[0]
+                right1 = ok[cuts[k + 1]] if k + 1 < cuts.size else ok[-1]
+                left = (left0, ok[j])
+                right = (ok[j + 1], right1)
+                dl, dr = t[left[1]] - t[left[0]], t[right[1]] - t[right[0]]
+                side = left if dl <= dr else right
+                flagged = min(dl, dr) <= p.spike_max_s
+                if flagged:
+                    sel = np.arange(side[0], side[1] + 1)
+                    spike[sel[~spike[sel]]] = True
+                events.append({"start": int(side[0]), "end": int(side[1]), "kind": "jump",
+                               "offset_m": float(step[j]), "flagged": bool(flagged)})
+    return spike, events
