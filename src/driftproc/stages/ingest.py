@@ -14,9 +14,20 @@ every format:
    rejected fixes stay in the table with ``rejected`` true;
 4. projection to UTM, one zone for the whole deployment from the median
    accepted position (``epsg`` overrides), and an optional local
-   shore-aligned frame (x cross-shore positive onshore, y longshore).
+   shore-aligned frame (x cross-shore positive onshore, y longshore);
+5. deployment windows: fixes outside every in-water window of their drifter
+   get ``OUT_OF_WATER``.  The windows come from a deployment sheet
+   (``deployments``, :mod:`driftproc.io.sheet`) or, with ``window = "auto"``
+   (the default), from the automatic in-water detection of
+   :mod:`driftproc.stages.window` (stationary on land, in a vehicle, walked or
+   carried); ``window = "none"`` takes every fix as in the water;
+6. position spikes inside the windows (``spikes``, :mod:`driftproc.stages.spikes`)
+   get ``SPIKE``.
 
-Nothing is ever deleted: the table has one row per decoded epoch.
+Nothing is ever deleted: the table has one row per decoded epoch.  The
+windows used and every cut (drifter, start, end, kind, why) are in
+``IngestResult.windows``, ``.cuts`` and ``.spikes`` and in the stage file's
+metadata (``meta.extra["windows"]``).
 """
 
 from __future__ import annotations
@@ -32,17 +43,19 @@ import numpy as np
 import pandas as pd
 
 from driftproc import geo
-from driftproc.errors import ConfigError, DriftprocError, InputError
+from driftproc.errors import ConfigError, DriftprocError, InputError, ParseError
 from driftproc.io.base import ReadResult
 from driftproc.io.stagefile import StageMeta, provenance_record
 from driftproc.schema import COLUMNS, DEFAULT_REJECT, Flag, flag_names, flags_from_names
 
 __all__ = ["IngestConfig", "IngestResult", "ingest", "read_log", "read_file", "format_report",
-           "apply_qc", "expand_inputs", "INGEST_KEYS"]
+           "apply_qc", "apply_windows", "expand_inputs", "WINDOW_MODES"]
 
 log = logging.getLogger(__name__)
 
 FORMATS = ("auto", "nmea", "csv", "gpx", "ubx")
+#: values of ``[ingest] window``
+WINDOW_MODES = ("auto", "none")
 DAY_NS = 86400 * 10**9
 
 
@@ -78,6 +91,23 @@ class IngestConfig:
         (bearing of the onshore direction, degrees clockwise from north).
     csv : dict
         Column mapping for CSV logs (see :mod:`driftproc.io.csvlog`).
+    deployments : str or None
+        Deployment sheet (CSV ``drifter,deployed,recovered``, see
+        :mod:`driftproc.io.sheet`): fixes outside their drifter's rows get
+        OUT_OF_WATER.  Drifters the sheet does not list fall back to ``window``.
+    deployments_timezone : str, float or None
+        Zone of sheet times written without one (default UTC), e.g. ``"+08:00"``.
+    window : {"auto", "none"}
+        Without a sheet row: ``auto`` detects the in-water windows
+        (:mod:`driftproc.stages.window`); ``none`` keeps every fix.
+    window_params : dict
+        Thresholds of the automatic detection (keys of
+        :class:`driftproc.stages.window.WindowParams`).
+    spikes : bool
+        Flag position spikes inside the windows (default true).
+    spike_params : dict
+        Thresholds of the spike detector (keys of
+        :class:`driftproc.stages.spikes.SpikeParams`).
     """
 
     format: str = "auto"
@@ -92,6 +122,12 @@ class IngestConfig:
     drifters: dict = field(default_factory=dict)
     frame: dict | None = None
     csv: dict = field(default_factory=dict)
+    deployments: str | None = None
+    deployments_timezone: str | float | None = None
+    window: str = "auto"
+    window_params: dict = field(default_factory=dict)
+    spikes: bool = True
+    spike_params: dict = field(default_factory=dict)
 
     @classmethod
     def from_dict(cls, d: dict | None, source: str = "config") -> "IngestConfig":
@@ -132,6 +168,39 @@ class IngestConfig:
             pd.Timestamp(self.min_valid_date)
         except ValueError:
             raise ConfigError(f"min_valid_date {self.min_valid_date!r} is not a date") from None
+        if self.window not in WINDOW_MODES:
+            raise ConfigError(f"window must be one of {', '.join(WINDOW_MODES)}, not {self.window!r}")
+        if not isinstance(self.spikes, bool):
+            raise ConfigError(f"spikes must be true or false, not {self.spikes!r}")
+        if self.deployments is not None and not isinstance(self.deployments, (str, os.PathLike)):
+            raise ConfigError(f"deployments must be the path of a deployment sheet, not {self.deployments!r}")
+        self.window_parameters()
+        self.spike_parameters()
+
+    def window_parameters(self):
+        """The automatic detection's thresholds (:class:`~driftproc.stages.window.WindowParams`)."""
+        from driftproc.stages.window import WindowParams
+
+        return _params(WindowParams, self.window_params, "window_params")
+
+    def spike_parameters(self):
+        """The spike detector's thresholds (:class:`~driftproc.stages.spikes.SpikeParams`)."""
+        from driftproc.stages.spikes import SpikeParams
+
+        return _params(SpikeParams, self.spike_params, "spike_params")
+
+
+def _params(cls, d, table: str):
+    if not isinstance(d, dict):
+        raise ConfigError(f"[ingest.{table}] must be a table of keys, got {d!r}")
+    known = tuple(cls.__dataclass_fields__)
+    for k in d:
+        if k not in known:
+            raise ConfigError(f"unknown key '{k}' in [ingest.{table}]; known keys: {', '.join(known)}")
+    try:
+        return cls(**d)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"[ingest.{table}]: {e}") from None
 
 
 @dataclass
@@ -150,6 +219,17 @@ class IngestResult:
         Per-drifter summary (fixes, kept, rejected by reason, span, gaps, rate).
     errors : list of (str, str)
         Files that could not be read, with the reason.
+    windows : list of dict
+        The in-water windows used: ``drifter``, ``start``, ``end`` (ISO 8601
+        UTC), ``source`` (``"sheet"``, ``"auto"`` or ``"none"``).
+    cuts : list of dict
+        Every stretch cut as out of the water: ``drifter``, ``start``, ``end``,
+        ``kind`` (``stationary``, ``walking``, ``vehicle``, ``short`` from the
+        automatic detection; ``outside_sheet`` from a sheet), ``why``, ``fixes``.
+    spikes : list of dict
+        Every spike run flagged (and jump reported): ``drifter``, ``start``,
+        ``end``, ``kind`` (``spike`` or ``jump``), ``why``, ``fixes``,
+        ``offset_m``, ``flagged``.
     """
 
     track: pd.DataFrame
@@ -157,10 +237,27 @@ class IngestResult:
     files: list
     drifters: list
     errors: list
+    windows: list = field(default_factory=list)
+    cuts: list = field(default_factory=list)
+    spikes: list = field(default_factory=list)
 
     @property
     def crs_epsg(self) -> int | None:
         return self.meta.crs_epsg
+
+    @property
+    def usable(self) -> int:
+        """Number of fixes not rejected."""
+        return int((~self.track["rejected"].to_numpy(bool)).sum()) if len(self.track) else 0
+
+    def require_usable(self) -> None:
+        """Raise :class:`~driftproc.errors.ParseError` (one line) when no fix at all is usable."""
+        if self.usable:
+            return
+        why = _top_reasons(self.track)
+        names = ", ".join(Path(f["file"]).name for f in self.files) or "the inputs"
+        raise ParseError(f"no usable fix in {names}: {len(self.track)} fixes, all rejected"
+                         + (f" ({why})" if why else ""))
 
 
 # ----------------------------------------------------------------------------- inputs
@@ -386,6 +483,143 @@ def _drifter_summary(g: pd.DataFrame, reject_mask: int = -1) -> dict:
     return out
 
 
+def _top_reasons(df: pd.DataFrame, k: int = 3) -> str:
+    """The ``k`` commonest rejection reasons of a table: ``"OUT_OF_WATER 3000, NO_FIX 5"``."""
+    rej = df["rejected"].to_numpy(bool)
+    fl = df["flag"].to_numpy(np.uint32)[rej]
+    counts = {f.name: int(np.count_nonzero(fl & np.uint32(f))) for f in Flag}
+    top = sorted(((c, n) for n, c in counts.items() if c), reverse=True)[:k]
+    return ", ".join(f"{n} {c}" for c, n in top)
+
+
+def _iso(ns: int) -> str:
+    return pd.Timestamp(int(ns), tz="UTC").isoformat()
+
+
+def apply_windows(df: pd.DataFrame, cfg: IngestConfig) -> tuple[pd.DataFrame, dict]:
+    """Deployment windows (OUT_OF_WATER) and spikes (SPIKE) on a sorted, projected track table.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Sorted by drifter then time, with ``easting``, ``northing``, ``flag``
+        and ``rejected`` (:func:`apply_qc` and the projection done).
+    cfg : IngestConfig
+        ``deployments``, ``deployments_timezone``, ``window``,
+        ``window_params``, ``spikes``, ``spike_params`` and ``reject``.
+
+    Returns
+    -------
+    df : DataFrame
+        A new table with ``flag`` and ``rejected`` updated (nothing removed).
+    report : dict
+        ``mode``, ``sheet``, ``windows``, ``cuts``, ``spikes`` (see
+        :class:`IngestResult`) and ``warnings``.
+
+    Raises
+    ------
+    SheetError
+        A bad sheet, or a sheet none of whose drifters has a log.
+    """
+    from driftproc.stages.spikes import spike_mask
+    from driftproc.stages.window import in_water_mask, mask_to_windows, windows_to_mask
+
+    wparams, sparams = cfg.window_parameters(), cfg.spike_parameters()
+    sheet_w: dict = {}
+    warnings: list[str] = []
+    if cfg.deployments is not None:
+        from driftproc.io.sheet import SheetError, read_sheet, windows_by_drifter
+
+        sheet = read_sheet(cfg.deployments, timezone=cfg.deployments_timezone)
+        sheet_w = windows_by_drifter(sheet)
+        logged = set(pd.unique(df["drifter"]).astype(str))
+        unknown = sorted(set(sheet_w) - logged)
+        if unknown and len(unknown) == len(sheet_w):
+            raise SheetError(f"{cfg.deployments}: unknown drifter(s) {', '.join(unknown)}: no log has these ids "
+                             f"(logged: {', '.join(sorted(logged))}); map file stems in [ingest.drifters]")
+        for d in unknown:
+            warnings.append(f"{cfg.deployments}: drifter {d} has sheet rows but no log")
+        for d in sorted(logged - set(sheet_w)):
+            warnings.append(f"drifter {d} has logs but no row in {cfg.deployments}: "
+                            + ("its windows are detected automatically" if cfg.window == "auto"
+                               else "every fix is taken as in the water (window = none)"))
+    flag = df["flag"].to_numpy(np.uint32).copy()
+    t_all = df["time"].to_numpy(dtype="datetime64[ns]").view(np.int64)
+    has_t = df["time"].notna().to_numpy()
+    e_all = df["easting"].to_numpy(np.float64)
+    n_all = df["northing"].to_numpy(np.float64)
+    ok_all = ~df["rejected"].to_numpy(bool) & has_t & np.isfinite(e_all) & np.isfinite(n_all)
+    codes, names = pd.factorize(df["drifter"], sort=False)
+    bounds = np.flatnonzero(np.diff(codes)) + 1
+    starts, ends = np.r_[0, bounds], np.r_[bounds, len(codes)]
+    windows, cuts, spikes = [], [], []
+    oow_bit, spk_bit = np.uint32(Flag.OUT_OF_WATER), np.uint32(Flag.SPIKE)
+    for a, b in zip(starts, ends):  # per drifter; vectorised inside
+        if b <= a:
+            continue
+        did = str(names[codes[a]])
+        sl = slice(a, b)
+        ok = np.flatnonzero(ok_all[sl])
+        t = t_all[sl]
+        src = "sheet" if did in sheet_w else cfg.window
+        if src == "sheet":
+            w = sheet_w[did]
+            inside = windows_to_mask(t, w) & has_t[sl]
+            runs = np.diff(np.r_[0, (~inside & has_t[sl]).astype(np.int8), 0])
+            for i, j in zip(np.flatnonzero(runs == 1), np.flatnonzero(runs == -1)):
+                cuts.append({"drifter": did, "start": _iso(t[i]), "end": _iso(t[j - 1]), "kind": "outside_sheet",
+                             "why": f"outside every row of {Path(cfg.deployments).name} for {did}",
+                             "fixes": int(j - i)})
+        elif src == "auto" and ok.size >= 3:
+            keep, _, cl = in_water_mask(t[ok] / 1e9, e_all[sl][ok], n_all[sl][ok], wparams)
+            if not keep.any():
+                warnings.append(f"drifter {did}: no in-water period found (the whole record is "
+                                f"{', '.join(sorted({c['kind'] for c in cl}))}); window not applied: "
+                                "give a deployment sheet, or --window none for a stationary test")
+                src, w, inside = "none", np.zeros((0, 2), np.int64), np.ones(b - a, bool)
+            else:
+                w = mask_to_windows(t[ok], keep)
+                inside = windows_to_mask(t, w) & has_t[sl]
+                for c in cl:
+                    i, j = ok[c["start"]], ok[c["end"]]
+                    cuts.append({"drifter": did, "start": _iso(t[i]), "end": _iso(t[j]), "kind": c["kind"],
+                                 "why": c["why"], "fixes": int(j - i + 1)})
+        else:
+            src, w, inside = "none", np.zeros((0, 2), np.int64), np.ones(b - a, bool)
+        if src == "none":
+            if ok.size:
+                windows.append({"drifter": did, "start": _iso(t[ok[0]]), "end": _iso(t[ok[-1]]), "source": "none"})
+        else:
+            windows.extend({"drifter": did, "start": _iso(x), "end": _iso(y), "source": src} for x, y in w)
+            fl = flag[sl]
+            fl[has_t[sl] & ~inside] |= oow_bit
+        # spikes are judged inside the windows; a record in which the automatic detection found no
+        # in-water period is not a drift (e.g. a stationary test) and is left alone
+        if cfg.spikes and not (src == "none" and cfg.window == "auto"):
+            use = ok[inside[ok]]
+            if use.size >= 3:
+                sp, ev = spike_mask(t[use] / 1e9, e_all[sl][use], n_all[sl][use], sparams)
+                flag[a + use[sp]] |= spk_bit
+                for x in ev:
+                    i, j = use[x["start"]], use[x["end"]]
+                    flagged = x.get("flagged", True)
+                    why = (f"{x['offset_m']:.0f} m from the local track (> {sparams.spike_distance_m:g} m)"
+                           if x["kind"] == "spike" else
+                           f"jump of {x['offset_m']:.0f} m faster than {sparams.spike_speed_m_s:g} m/s; "
+                           + ("the shorter side flagged" if flagged else "long tracks on both sides: not flagged"))
+                    spikes.append({"drifter": did, "start": _iso(t[i]), "end": _iso(t[j]), "kind": x["kind"],
+                                   "why": why, "fixes": int(j - i + 1), "offset_m": round(x["offset_m"], 2),
+                                   "flagged": bool(flagged)})
+    out = df.copy(deep=False)
+    out["flag"] = flag
+    out["rejected"] = (flag & np.uint32(flags_from_names(cfg.reject))) != 0
+    mode = "sheet" if cfg.deployments is not None else cfg.window
+    report = {"mode": mode, "sheet": str(cfg.deployments) if cfg.deployments is not None else None,
+              "windows": windows, "cuts": cuts, "spikes": spikes, "warnings": warnings,
+              "window_params": asdict(wparams), "spike_params": asdict(sparams) if cfg.spikes else None}
+    return out, report
+
+
 # ----------------------------------------------------------------------------- main entry
 def ingest(
     paths,
@@ -520,19 +754,38 @@ def ingest(
     # sort by drifter then time (NaT last), stable: record order breaks ties
     if not _is_sorted(df):
         df = df.sort_values(["drifter", "time"], kind="stable", na_position="last", ignore_index=True)
+    df, wrep = apply_windows(df, cfg)
+    for w in wrep["warnings"]:
+        log.warning("%s", w)
     df = _order_columns(df)
     summaries = _summaries(df, flags_from_names(cfg.reject))
+    _usable_per_file(df, file_reports)
     params = asdict(cfg)
     hashes = {fr["file"]: fr.pop("sha256") for fr in file_reports if "sha256" in fr}
     rec = provenance_record(
         "ingest", params, inputs=read_ok, known_hashes=hashes,
         summary={"fixes": int(len(df)), "kept": int((~df["rejected"]).sum()),
                  "files": len(read_ok), "unreadable": len(errors),
-                 "bad_records": int(sum(r["bad_records"] for r in file_reports))},
+                 "bad_records": int(sum(r["bad_records"] for r in file_reports)),
+                 "window": wrep["mode"], "windows": len(wrep["windows"]), "cuts": len(wrep["cuts"]),
+                 "spikes": len([x for x in wrep["spikes"] if x["flagged"]])},
     )
     meta = StageMeta(stage="ingest", crs_epsg=epsg, frame=frame, history=[rec],
-                     extra={"files": file_reports, "drifters": summaries})
-    return IngestResult(track=df, meta=meta, files=file_reports, drifters=summaries, errors=errors)
+                     extra={"files": file_reports, "drifters": summaries, "windows": wrep})
+    return IngestResult(track=df, meta=meta, files=file_reports, drifters=summaries, errors=errors,
+                        windows=wrep["windows"], cuts=wrep["cuts"], spikes=wrep["spikes"])
+
+
+def _usable_per_file(df: pd.DataFrame, file_reports: list) -> None:
+    """``usable`` fixes per file report; a file with none is a warning naming its main reasons."""
+    src = df["source"].to_numpy(dtype=object)
+    rej = df["rejected"].to_numpy(bool)
+    for fr in file_reports:
+        sel = src == Path(fr["file"]).name
+        fr["usable"] = int(np.count_nonzero(sel & ~rej))
+        if sel.any() and fr["usable"] == 0:
+            log.warning("%s: no usable fix (%d fixes, all rejected: %s)", fr["file"], int(sel.sum()),
+                        _top_reasons(df.loc[sel]))
 
 
 def read_log(path: str | os.PathLike, **kwargs) -> pd.DataFrame:

@@ -225,9 +225,10 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
     label[veh] = 3
     # remnants between cuts too short to be a deployment
     ka, kb = _runs(label == 0)
-    for a, b in zip(ka, kb):
-        if t[b - 1] - t[a] < p.min_drift_s:
-            label[a:b] = 4
+    if (label != 0).any():  # a record with no cut at all is left whole, however short
+        for a, b in zip(ka, kb):
+            if t[b - 1] - t[a] < p.min_drift_s:
+                label[a:b] = 4
     keep = label == 0
     cuts = []
     chg = np.flatnonzero(np.diff(label) != 0) + 1
