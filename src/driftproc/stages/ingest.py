@@ -821,7 +821,33 @@ def format_report(res: IngestResult) -> str:
         why = ", ".join(f"{k} {v}" for k, v in s["rejected_by_reason"].items()) or "-"
         lines.append(f"{s['drifter']:<14}{s['fixes']:>8}{s['kept']:>8}{s['rejected']:>7}{rate:>9}"
                      f"  {span:<40}{s['gaps']:>5}{s['longest_gap_s']:>10.0f}  {why}")
+    lines.extend(format_windows(res))
     return "\n".join(lines)
+
+
+def _hms(iso: str) -> str:
+    return iso[11:19]
+
+
+def format_windows(res: IngestResult) -> list[str]:
+    """Lines listing the in-water windows, the cuts and the spikes of an ingest result."""
+    rep = res.meta.extra.get("windows") or {}
+    if not res.windows and not res.cuts:
+        return []
+    mode = rep.get("mode", "?")
+    out = [f"in-water windows ({'sheet ' + str(rep.get('sheet')) if mode == 'sheet' else mode}):"]
+    for w in res.windows:
+        out.append(f"  {w['drifter']:<12} {w['start'][:10]} {_hms(w['start'])}-{_hms(w['end'])}  ({w['source']})")
+    if res.cuts:
+        out.append("cut as out of the water:")
+        for c in res.cuts:
+            out.append(f"  {c['drifter']:<12} {_hms(c['start'])}-{_hms(c['end'])} {c['kind']:<13} "
+                       f"{c['fixes']:>6} fixes  {c['why']}")
+    flagged = [x for x in res.spikes if x["flagged"]]
+    if res.spikes:
+        out.append(f"position spikes: {len(flagged)} flagged ({sum(x['fixes'] for x in flagged)} fixes)"
+                   + (f", {len(res.spikes) - len(flagged)} jumps not flagged" if len(flagged) < len(res.spikes) else ""))
+    return out
 
 
 def flags_to_text(value: int) -> str:

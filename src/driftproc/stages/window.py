@@ -249,7 +249,7 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
             why = (f"straight ({ss:.2f} >= {p.walk_straightness:g}) steady run at {vv:.2f} m/s "
                    f">= {p.walk_speed_m_s:g} m/s: walked or carried")
         elif k == 1:
-            why = (f"stationary: position scatter {np.nanmin(rad[a:b]):.1f} m RMS over "
+            why = (f"position scatter {np.nanmin(rad[a:b]):.1f} m RMS over "
                    f"{p.still_window_s:g} s <= {p.still_radius_m:g} m (GPS error only)")
         else:
             why = f"{dur:.0f} s between cuts, shorter than the {p.min_drift_s:g} s a deployment lasts at least"
