@@ -14,7 +14,10 @@ Detector (two passes, vectorised)
    running median of easting and northing over a centred window of
    ``spike_window_s`` (31 s, in time, so a dropout does not stretch it) is
    the local track; a fix farther than ``spike_distance_m`` (15 m) from it is
-   a spike.  The median of a monotonic run is its centre value, so drift,
+   a spike.  A spike must leave its neighbours, so only the fixes within half
+   a window of a step longer than ``spike_distance_m`` are tested (a few per
+   cent of them; the others cannot be 15 m from the median of their
+   window without such a step).  The median of a monotonic run is its centre value, so drift,
    surfing and any straight motion stay at distance ~0 however fast they are;
    wave motion and GPS error put a genuine fix within 2-5 m.  A run of up to
    about half the window (15 fixes at 1 Hz) is caught whole; at a gap's edge,
@@ -57,16 +60,50 @@ class SpikeParams:
                 raise ValueError(f"spike parameter {k} must be a positive number, got {v!r}")
 
 
-def running_median_time(t_s: np.ndarray, x: np.ndarray, window_s: float) -> np.ndarray:
+def _grid(t: np.ndarray, x: np.ndarray):
+    """Slots of the fixes on a regular grid of their median interval, and ``x`` on the grid.
+
+    Slots without a fix (dropouts) hold the straight line between the fixes
+    either side.  None when the record is too sparse for a grid (more than
+    four slots per fix).
+    """
+    dt = float(np.median(np.diff(t)))
+    if not dt > 0:
+        return None
+    slot = np.rint((t - t[0]) / dt).astype(np.int64)
+    n_slots = int(slot[-1]) + 1
+    if n_slots > 4 * t.size:
+        return None
+    return dt, slot, np.interp(np.arange(n_slots, dtype=float), slot.astype(float), x)
+
+
+def running_median_time(t_s: np.ndarray, x: np.ndarray, window_s: float, at=None) -> np.ndarray:
     """Running median of ``x`` over a centred window of ``window_s`` seconds of time.
 
+    The fixes are put on a regular grid of their median interval (dropouts
+    filled by the straight line across them), so a window is always
+    ``window_s`` long in time and a dropout contributes the line across it,
+    never fixes beyond it; near the ends the window shrinks.  ``at``: evaluate
+    only at these fix indices.  A record too sparse for a grid uses pandas'
+    time-based rolling median.
+
     >>> running_median_time(np.arange(5.0), np.array([0., 1., 90., 3., 4.]), 3.0).tolist()
-    [0.5, 1.0, 3.0, 4.0, 3.5]
+    [0.0, 1.0, 3.0, 4.0, 4.0]
     """
-    idx = pd.to_datetime(np.asarray(t_s, float) * 1e9, utc=False)
-    s = pd.Series(np.asarray(x, float), index=idx)
-    w = pd.Timedelta(seconds=float(window_s))
-    return s.rolling(w, center=True, min_periods=1, closed="both").median().to_numpy()
+    from driftproc.stages.window import median_at
+
+    t = np.asarray(t_s, float)
+    x = np.asarray(x, float)
+    idx = np.arange(t.size) if at is None else np.asarray(at, np.int64)
+    if t.size < 2:
+        return x[idx].copy()
+    g = _grid(t, x)
+    if g is None:
+        ix = pd.DatetimeIndex((t * 1e9).astype(np.int64).view("datetime64[ns]"))
+        return (pd.Series(x, index=ix).rolling(pd.Timedelta(seconds=float(window_s)), center=True,
+                                               min_periods=1, closed="both").median().to_numpy()[idx])
+    dt, slot, grid = g
+    return median_at(grid, max(int(round(window_s / dt)), 1) | 1, slot[idx])
 
 
 def spike_mask(t_s, e, n, params: SpikeParams | None = None):
@@ -107,9 +144,22 @@ def spike_mask(t_s, e, n, params: SpikeParams | None = None):
     spike = np.zeros(m, bool)
     if m < 3:
         return spike, []
-    me = running_median_time(t, e, p.spike_window_s)
-    mn = running_median_time(t, n, p.spike_window_s)
-    dist = np.hypot(e - me, n - mn)
+    # candidates: fixes within half a window of a step longer than spike_distance_m (a spike
+    # must leave its neighbours); only they are tested against the running median
+    big = np.hypot(np.diff(e), np.diff(n)) > p.spike_distance_m
+    jump_at = np.flatnonzero(big)
+    dist = np.zeros(m)
+    if jump_at.size:
+        half = p.spike_window_s / 2
+        lo = np.searchsorted(t, t[jump_at] - half, "left")
+        hi = np.searchsorted(t, t[jump_at + 1] + half, "right")
+        d = np.zeros(m + 1, np.int64)
+        np.add.at(d, lo, 1)
+        np.add.at(d, hi, -1)
+        cand = np.flatnonzero(np.cumsum(d[:-1]) > 0)
+        me = running_median_time(t, e, p.spike_window_s, at=cand)
+        mn = running_median_time(t, n, p.spike_window_s, at=cand)
+        dist[cand] = np.hypot(e[cand] - me, n[cand] - mn)
     spike = dist > p.spike_distance_m
     events = []
     d = np.diff(np.r_[0, spike.astype(np.int8), 0])

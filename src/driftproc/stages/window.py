@@ -27,32 +27,43 @@ oceanographer's reading of the track):
    walker moves at that speed for a minute, and no bore lasts a minute.  Each
    such window is cut whole (the fixes within 30 s of a detected centre).
 4. **Walking / carried**: ``walk_speed_m_s <= v60 < vehicle_speed_m_s``
-   (0.9 m/s: above the 0.6-0.8 m/s of strong rip necks, below the 1.0-1.5 m/s
-   at which people walk and wade) *and* a straight path,
+   (1.0 m/s: above the 0.5-0.8 m/s of surfzone rip necks, at the slow end of
+   the 1.0-1.5 m/s at which people walk and wade), a straight path,
    ``v60 / mean(v10) >= walk_straightness`` (0.8; ``v10`` is the net speed
-   over 10 s: a walk is straight and steady at every scale, a drift meanders
-   with infragravity and eddy motion), sustained for at least ``walk_min_s``
-   (30 s).  Because a 60-s window sees only part of a walk near its ends,
-   each walking run is widened by ``30 s x (2 walk_speed / v_walk - 1) + 2 s``
-   (the part of the window a walk at the run's median speed ``v_walk`` needs
-   to reach the threshold).
+   over 10 s), and a steady one, ``std(v10) / mean(v10) <=
+   walk_unsteadiness`` (0.3), over the 60 s, sustained for at least
+   ``walk_min_s`` (30 s).  A walk is straight and steady at every scale; a
+   drift meanders with eddies and infragravity motion and is kicked by
+   bores (a 5-s burst at 4 m/s in a 0.5 m/s drift makes the 10-s speed vary
+   by more than half its mean).  Because a 60-s window sees only part of a
+   walk near its ends, each walking run is widened by
+   ``30 s x (2 walk_speed / v_walk - 1) + 5 s`` (the part of the window a
+   walk at the run's median speed ``v_walk`` needs to reach the threshold).
 5. **Stationary (on land)**: the RMS distance of the robust positions from
    their mean over ``still_window_s`` (300 s) is at most ``still_radius_m``
    (5 m): the scatter of the GPS error alone (1.2-2 m per axis) and no net
    displacement.  A drifter in the water moves: at 0.05 m/s, the slowest
    surfzone drift worth measuring, it covers 15 m in 5 min (an RMS distance of
    4.3 m with the GPS error), and wave motion adds to it.  Every fix inside a
-   stationary window is cut.
-6. **Too short to be a deployment**: what remains between cuts is kept only
+   stationary window is cut, except, at either end of a stationary run, the
+   fixes farther than ``2 still_radius_m`` from the run's median position
+   (the first metres of a departure that a 5-min window still passes).
+6. **Still at either end of a drift**: a kept run whose first (or last)
+   robust positions stay within ``end_radius_m`` (3 m) of its first (last)
+   one for at least ``end_still_s`` (20 s) starts (ends) with the logger
+   held at the water's edge or lying on the sand before the pick-up: those
+   fixes are cut as stationary.  A drift moving at 0.15 m/s or more leaves
+   3 m within 20 s.
+7. **Too short to be a deployment**: what remains between cuts is kept only
    if it lasts at least ``min_drift_s`` (300 s); shorter remnants are the
    seconds between a stop and a walk, a car park crawl, a pick-up.
 
 The kept runs become the drifter's windows ``[first fix, last fix]`` and
 every cut is reported with its start, end, kind (``vehicle``, ``walking``,
 ``stationary``, ``short``) and why (the measured value against the
-threshold).  Everything is vectorised (running medians, cumulative sums,
-``searchsorted`` windows); the only Python loops are over drifters and over
-the handful of cut runs.  Thresholds and their measured effect:
+threshold).  Everything is vectorised (a running median, cumulative sums,
+``searchsorted`` windows, evaluated every 3 s and carried to every fix);
+the only Python loops are over drifters and over the handful of cut runs.  Thresholds and their measured effect:
 docs/processing.md, "Deployment windows".
 """
 
@@ -78,11 +89,14 @@ class WindowParams:
     speed_window_s: float = 60.0
     step_s: float = 10.0
     vehicle_speed_m_s: float = 3.0
-    walk_speed_m_s: float = 0.9
+    walk_speed_m_s: float = 1.0
     walk_straightness: float = 0.8
+    walk_unsteadiness: float = 0.3
     walk_min_s: float = 30.0
     still_window_s: float = 300.0
     still_radius_m: float = 3.5
+    end_radius_m: float = 3.0
+    end_still_s: float = 20.0
     min_drift_s: float = 300.0
 
     def __post_init__(self) -> None:
@@ -136,18 +150,48 @@ def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
-def robust_positions(t_s, e, n, *, smooth_s: float = 11.0) -> tuple[np.ndarray, np.ndarray]:
+def median_at(x: np.ndarray, k: int, idx: np.ndarray) -> np.ndarray:
+    """Centred running median of ``x`` over ``k`` samples (odd), evaluated at indices ``idx`` only.
+
+    Near the ends the window shrinks symmetrically to the samples there are.
+
+    >>> median_at(np.array([0., 1., 2., 500., 4., 5., 6.]), 3, np.arange(7)).tolist()
+    [0.0, 1.0, 2.0, 4.0, 5.0, 5.0, 6.0]
+    """
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    x = np.asarray(x, float)
+    idx = np.asarray(idx, np.int64)
+    n = x.size
+    k = max(int(k), 1) | 1
+    h = k // 2
+    out = np.empty(idx.size)
+    inner = (idx >= h) & (idx < n - h)
+    if inner.any() and n >= k:
+        win = sliding_window_view(x, k)[idx[inner] - h]
+        out[inner] = np.partition(win, h, axis=1)[:, h]
+    for j in np.flatnonzero(~inner):  # at most k indices at the two ends
+        i = int(idx[j])
+        r = min(i, n - 1 - i, h)
+        out[j] = np.median(x[i - r: i + r + 1])
+    return out
+
+
+def robust_positions(t_s, e, n, *, smooth_s: float = 11.0, at=None) -> tuple[np.ndarray, np.ndarray]:
     """Running median of easting and northing over about ``smooth_s`` seconds (odd sample count).
+
+    The window counts samples (``smooth_s`` divided by the median interval);
+    at either end it shrinks.  ``at``: evaluate only at these indices.
 
     >>> e = np.array([0., 1., 2., 500., 4., 5., 6.])
     >>> robust_positions(np.arange(7.0), e, e, smooth_s=3)[0].tolist()
-    [0.5, 1.0, 2.0, 4.0, 5.0, 5.0, 5.5]
+    [0.0, 1.0, 2.0, 4.0, 5.0, 5.0, 6.0]
     """
     t = np.asarray(t_s, float)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
     k = max(int(round(smooth_s / max(dt, 1e-3))), 1) | 1
-    r = lambda x: pd.Series(x).rolling(k, center=True, min_periods=1).median().to_numpy()  # noqa: E731
-    return r(np.asarray(e, float)), r(np.asarray(n, float))
+    idx = np.arange(t.size) if at is None else np.asarray(at)
+    return median_at(e, k, idx), median_at(n, k, idx)
 
 
 def in_water_mask(t_s, e, n, params: WindowParams | None = None):
@@ -179,22 +223,33 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
     >>> t = np.arange(1800.0)
     >>> e = np.where(t < 600, 0.0, 0.3 * (t - 600)) + rng.normal(0, 1.5, t.size)
     >>> keep, label, cuts = in_water_mask(t, e, np.zeros_like(e))
-    >>> int(t[keep][0]) in range(560, 640), [c["kind"] for c in cuts]
+    >>> int(t[keep][0]) in range(600, 640), [c["kind"] for c in cuts]
     (True, ['stationary'])
     """
     p = params or WindowParams()
-    t = np.asarray(t_s, float)
+    t_full = np.asarray(t_s, float)
+    m_full = t_full.size
+    if m_full < 3:
+        return np.ones(m_full, bool), np.zeros(m_full, np.int8), []
+    # the features live on scales of 10 s and more: evaluate them on every `dec`-th robust
+    # position (about one per 3 s), then carry each fix's label from its sample
+    dt = float(np.median(np.diff(t_full)))
+    dec = max(int(round(3.0 / max(dt, 1e-3))), 1)
+    sub = np.arange(0, m_full, dec)
+    if sub[-1] != m_full - 1:
+        sub = np.r_[sub, m_full - 1]
+    pe, pn = robust_positions(t_full, e, n, smooth_s=p.smooth_s, at=sub)
+    t = t_full[sub]
     m = t.size
     label = np.zeros(m, np.int8)
-    if m < 3:
-        return np.ones(m, bool), label, []
-    pe, pn = robust_positions(t, e, n, smooth_s=p.smooth_s)
     half = p.speed_window_s / 2
     v60, lo60, hi60 = _net_speed(t, pe, pn, half)
     v10, _, _ = _net_speed(t, pe, pn, p.step_s / 2)
     path = _window_mean(v10, lo60, hi60)
+    path2 = _window_mean(v10 * v10, lo60, hi60)
     with np.errstate(invalid="ignore", divide="ignore"):
         straight = v60 / path
+        unsteady = np.sqrt(np.maximum(path2 - path * path, 0.0)) / path
     # stationary: RMS distance from the window mean (cumulative sums about a reference point)
     lo_s, hi_s = _bounds(t, p.still_window_s / 2)
     de, dn = pe - pe[0], pn - pn[0]
@@ -206,9 +261,20 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
     still_c = full_s & (rad <= p.still_radius_m)
     veh_c = np.nan_to_num(v60, nan=0.0) >= p.vehicle_speed_m_s
     walk_c = ((np.nan_to_num(v60, nan=0.0) >= p.walk_speed_m_s) & ~veh_c
-              & (np.nan_to_num(straight, nan=0.0) >= p.walk_straightness))
+              & (np.nan_to_num(straight, nan=0.0) >= p.walk_straightness)
+              & (np.nan_to_num(unsteady, nan=np.inf) <= p.walk_unsteadiness))
 
     still = _dilate(still_c, lo_s, hi_s)
+    # a window that passes the test may end in the first metres of a departure: trim each
+    # stationary run at either end to the fixes within 2 still_radius_m of its median position
+    sa_, sb_ = _runs(still)
+    for a, b in zip(sa_, sb_):  # a few runs per day
+        core = still_c[a:b]
+        ce, cn = np.median(pe[a:b][core]), np.median(pn[a:b][core])
+        near = np.flatnonzero(np.hypot(pe[a:b] - ce, pn[a:b] - cn) <= 2 * p.still_radius_m)
+        if near.size:
+            still[a: a + near[0]] = False
+            still[a + near[-1] + 1: b] = False
     veh = _dilate(veh_c, lo60, hi60)
     walk = np.zeros(m, bool)
     wa, wb = _runs(walk_c)
@@ -216,45 +282,66 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
         if t[b - 1] - t[a] < p.walk_min_s:
             continue
         v_walk = float(np.nanmedian(v60[a:b]))
-        pad = float(np.clip(half * (2 * p.walk_speed_m_s / v_walk - 1), 0.0, half)) + 2.0
+        pad = float(np.clip(half * (2 * p.walk_speed_m_s / v_walk - 1), 0.0, half)) + 5.0
         i0 = np.searchsorted(t, t[a] - pad, "left")
         i1 = np.searchsorted(t, t[b - 1] + pad, "right")
         walk[i0:i1] = True
     label[still] = 1
     label[walk] = 2
     label[veh] = 3
+    # ends of a kept run where the logger sits still (lying on the sand before the pick-up,
+    # held at the water's edge): the fixes within end_radius_m of the run's first (last)
+    # robust position, when they last at least end_still_s
+    ka, kb = _runs(label == 0)
+    if (label != 0).any():
+        for a, b in zip(ka, kb):  # a few kept runs per day
+            for first in (True, False):
+                seg = slice(a, b) if first else slice(b - 1, a - 1 if a > 0 else None, -1)
+                xe, xn = pe[seg], pn[seg]
+                far = np.flatnonzero(np.hypot(xe - xe[0], xn - xn[0]) > p.end_radius_m)
+                k = far[0] if far.size else xe.size
+                tt = t[seg]
+                if k >= 2 and abs(tt[k - 1] - tt[0]) >= p.end_still_s:
+                    if first:
+                        label[a: a + k] = 1
+                    else:
+                        label[b - k: b] = 1
     # remnants between cuts too short to be a deployment
     ka, kb = _runs(label == 0)
     if (label != 0).any():  # a record with no cut at all is left whole, however short
         for a, b in zip(ka, kb):
             if t[b - 1] - t[a] < p.min_drift_s:
                 label[a:b] = 4
-    keep = label == 0
+    # back to every fix: each takes the label of the nearest evaluated sample at or before it
+    j = np.minimum(np.arange(m_full) // dec, sub.size - 1)
+    label_full = label[j]
+    keep = label_full == 0
     cuts = []
-    chg = np.flatnonzero(np.diff(label) != 0) + 1
+    chg = np.flatnonzero(np.diff(label_full) != 0) + 1
     starts = np.r_[0, chg]
-    ends = np.r_[chg, m]
+    ends = np.r_[chg, m_full]
     for a, b in zip(starts, ends):  # one record per cut run
-        k = int(label[a])
+        k = int(label_full[a])
         if k == 0:
             continue
-        dur = float(t[b - 1] - t[a])
+        sa, sb = j[a], j[b - 1] + 1
+        dur = float(t_full[b - 1] - t_full[a])
         if k == 3:
-            why = (f"net speed {np.nanmax(v60[a:b]):.1f} m/s over {p.speed_window_s:g} s "
+            why = (f"net speed {np.nanmax(v60[sa:sb]):.1f} m/s over {p.speed_window_s:g} s "
                    f">= {p.vehicle_speed_m_s:g} m/s (no current or bore lasts that long)")
         elif k == 2:
-            sel = walk_c[a:b]
-            vv = float(np.nanmedian(v60[a:b][sel])) if sel.any() else float(np.nanmedian(v60[a:b]))
-            ss = float(np.nanmedian(straight[a:b][sel])) if sel.any() else float("nan")
-            why = (f"straight ({ss:.2f} >= {p.walk_straightness:g}) steady run at {vv:.2f} m/s "
+            sel = walk_c[sa:sb]
+            vv = float(np.nanmedian(v60[sa:sb][sel])) if sel.any() else float(np.nanmedian(v60[sa:sb]))
+            ss = float(np.nanmedian(straight[sa:sb][sel])) if sel.any() else float("nan")
+            why = (f"straight ({ss:.2f} >= {p.walk_straightness:g}), steady run at {vv:.2f} m/s "
                    f">= {p.walk_speed_m_s:g} m/s: walked or carried")
         elif k == 1:
-            why = (f"position scatter {np.nanmin(rad[a:b]):.1f} m RMS over "
+            why = (f"position scatter {np.nanmin(rad[sa:sb]):.1f} m RMS over "
                    f"{p.still_window_s:g} s <= {p.still_radius_m:g} m (GPS error only)")
         else:
             why = f"{dur:.0f} s between cuts, shorter than the {p.min_drift_s:g} s a deployment lasts at least"
         cuts.append({"start": int(a), "end": int(b - 1), "kind": KINDS[k], "why": why})
-    return keep, label, cuts
+    return keep, label_full, cuts
 
 
 def mask_to_windows(t_ns: np.ndarray, keep: np.ndarray) -> np.ndarray:
