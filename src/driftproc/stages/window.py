@@ -62,7 +62,7 @@ The kept runs become the drifter's windows ``[first fix, last fix]`` and
 every cut is reported with its start, end, kind (``vehicle``, ``walking``,
 ``stationary``, ``short``) and why (the measured value against the
 threshold).  Everything is vectorised (a running median, cumulative sums,
-``searchsorted`` windows, evaluated every 3 s and carried to every fix);
+``searchsorted`` windows, evaluated every 5 s and carried to every fix);
 the only Python loops are over drifters and over the handful of cut runs.  Thresholds and their measured effect:
 docs/processing.md, "Deployment windows".
 """
@@ -232,9 +232,9 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
     if m_full < 3:
         return np.ones(m_full, bool), np.zeros(m_full, np.int8), []
     # the features live on scales of 10 s and more: evaluate them on every `dec`-th robust
-    # position (about one per 3 s), then carry each fix's label from its sample
+    # position (about one per 5 s), then carry each fix's label from its sample
     dt = float(np.median(np.diff(t_full)))
-    dec = max(int(round(3.0 / max(dt, 1e-3))), 1)
+    dec = max(int(round(5.0 / max(dt, 1e-3))), 1)
     sub = np.arange(0, m_full, dec)
     if sub[-1] != m_full - 1:
         sub = np.r_[sub, m_full - 1]
