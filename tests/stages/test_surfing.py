@@ -25,9 +25,8 @@ def _with_burst(track, *, start=300, length=8, speed=3.5, bearing_deg=90.0, nois
 
 def test_a_bore_burst_is_detected_and_splits_the_segment(track):
     g = _with_burst(track)
-    out = reject_surfing(g, shore_normal_deg=90.0)
-    rep = out.attrs["report"]
-    assert rep["n_events"] == 1
+    out, rep = reject_surfing(g, shore_normal_deg=90.0)
+    assert rep["n_events"] == 1 and rep["n_not_surfing"] == 0
     s = out["surfing"].to_numpy()
     assert s[300:308].all()  # the whole burst
     assert s.sum() <= 8 + 2 * (3 + 2)  # plus margins and window smear
@@ -42,18 +41,18 @@ def test_a_bore_burst_is_detected_and_splits_the_segment(track):
 
 def test_an_offshore_rip_is_not_surfing_when_onshore_is_known(track):
     g = _with_burst(track, speed=2.6, length=30, bearing_deg=270.0)  # fast offshore jet
-    assert reject_surfing(g, shore_normal_deg=90.0).attrs["report"]["n_events"] == 0
-    assert reject_surfing(g).attrs["report"]["n_events"] == 1  # no frame: speed magnitude
+    assert reject_surfing(g, shore_normal_deg=90.0)[1]["n_events"] == 0
+    assert reject_surfing(g)[1]["n_events"] == 1  # no frame: speed magnitude
 
 
 def test_noise_alone_gives_no_event(track):
     g = fill_gaps(track(3600, u=0.5, v=0.5, noise_m=0.6, seed=4), max_gap_s=10)
-    assert reject_surfing(g).attrs["report"]["surfing_samples"] == 0
+    assert reject_surfing(g)[1]["surfing_samples"] == 0
 
 
 def test_short_events_can_be_refilled(track):
     g = _with_burst(track, length=3)
-    out = reject_surfing(g, shore_normal_deg=90.0, max_gap_s=15)
+    out, _ = reject_surfing(g, shore_normal_deg=90.0, max_gap_s=15)
     s = out["surfing"].to_numpy()
     assert s.any() and out["interpolated"].to_numpy()[s].all()
     assert np.isfinite(out["easting"]).all() and out["segment"].nunique() == 1
@@ -85,7 +84,7 @@ def test_needs_the_gap_stage(track):
 @given(start=st.integers(20, 500), length=st.integers(0, 15), seed=st.integers(0, 1000))
 def test_property_rejection_only_removes(track, start, length, seed):
     g = _with_burst(track, start=start, length=length, seed=seed, n=600)
-    out = reject_surfing(g, shore_normal_deg=90.0)
+    out, _ = reject_surfing(g, shore_normal_deg=90.0)
     assert len(out) == len(g)
     pd.testing.assert_series_equal(out["time"], g["time"])
     keep = ~out["surfing"].to_numpy() & (out["segment"].to_numpy() >= 0) & ~out["interpolated"].to_numpy()
@@ -104,9 +103,40 @@ def test_refilling_never_joins_segments_the_gap_stage_split(track):
     df["easting"] += 3.5 * np.clip(k - 225, 0, 6)  # a burst just after it
     g = fill_gaps(df, max_gap_s=10)
     assert g["segment"].nunique() == 2
-    out = reject_surfing(g, shore_normal_deg=90.0, max_gap_s=60)
-    assert out.attrs["report"]["n_events"] == 1
+    out, rep = reject_surfing(g, shore_normal_deg=90.0, max_gap_s=60)
+    assert rep["n_events"] == 1
     t = (out["time"] - out["time"].iloc[0]).dt.total_seconds().to_numpy()
     for _, grp in out[out["segment"] >= 0].groupby("segment"):
         tt = t[grp.index]
         np.testing.assert_array_equal(np.diff(tt), 1.0)  # every segment stays gap-free
+
+
+def test_faster_than_any_bore_is_a_spike_not_surfing(track):
+    """A 12 s "event" at 16 m/s (a car, or a km jump smeared by the window) is never surfing."""
+    g = _with_burst(track, speed=16.0, length=12)
+    out, rep = reject_surfing(g, shore_normal_deg=90.0)
+    assert rep["n_events"] == 0 and not out["surfing"].any()
+    assert [e["kind"] for e in rep["not_surfing"]] == ["spike"]
+    assert "bore-speed ceiling" in rep["not_surfing"][0]["why"]
+    # its samples are not drift either: removed from the positions like a surfing event
+    assert out["easting"].iloc[300:312].isna().all()
+    # the same burst at 3.5 m/s is surfing (the ceiling is the only difference)
+    assert reject_surfing(_with_burst(track, speed=3.5, length=12), shore_normal_deg=90.0)[1]["n_events"] == 1
+
+
+def test_longer_than_a_bore_ride_is_transport_not_surfing(track):
+    """Ten minutes at 2.5 m/s shoreward (a walk, a vehicle) is transport, whatever its speed."""
+    g = _with_burst(track, speed=2.5, length=600, start=100, n=1200)
+    out, rep = reject_surfing(g, shore_normal_deg=90.0)
+    assert rep["n_events"] == 0 and not out["surfing"].any()
+    assert rep["not_surfing"][0]["kind"] == "transport" and rep["not_surfing"][0]["duration_s"] > 590
+    # a longer ceiling lets it be reported as surfing
+    assert reject_surfing(g, shore_normal_deg=90.0, max_duration_s=3600)[1]["n_events"] == 1
+
+
+def test_ceilings_are_validated(track):
+    g = _with_burst(track)
+    with pytest.raises(ValueError, match="max_speed_m_s"):
+        reject_surfing(g, max_speed_m_s=1.0)  # below the 2 m/s threshold
+    with pytest.raises(ValueError, match="max_duration_s"):
+        reject_surfing(g, max_duration_s=0)

@@ -35,6 +35,20 @@ because the window smears the event's start and end and the drifter is
 accelerated and decelerated at either side.  Events separated by less than the
 margin merge.
 
+Not surfing
+-----------
+Surfing is bounded by its physics: a bore moves at ``sqrt(g (h + H))``, at most
+about 5 m/s where surfzone drifters are used (h + H < 2.5 m), and carries a
+drifter for seconds (5-20 s; the bore outruns it or it reaches the swash).
+An "event" whose window speed exceeds ``max_speed_m_s`` (default 7 m/s, the
+bore speed of h + H = 5 m) is a position spike; one whose speed stays above
+the threshold for longer than ``max_duration_s`` (default 30 s; margins not
+counted) is transport (a vehicle, a walk, a boat).
+Neither is reported as surfing (``surfing`` stays false, ``events`` does not
+list it): it is listed under ``not_surfing`` with its kind (``spike`` or
+``transport``) and why, and its samples are removed like a surfing event's
+(they are not drift either).
+
 Rejection
 ---------
 Flagged samples (``surfing`` true) are removed from the positions used
@@ -73,7 +87,7 @@ from driftproc.stages.gaps import (
     validate_track,
 )
 
-__all__ = ["window_velocity", "surf_mask", "surf_threshold_ms", "reject_surfing", "G"]
+__all__ = ["window_velocity", "surf_mask", "surf_threshold_ms", "reject_surfing", "event_bounds", "G"]
 
 log = logging.getLogger(__name__)
 
@@ -192,16 +206,23 @@ def surf_mask(speed_ms, *, threshold_ms: float, min_samples: int, margin_samples
     return np.cumsum(sweep[:n]) > 0
 
 
-def _events(mask, t_ns, speed, drifter):
-    d = np.diff(np.r_[0, mask.astype(np.int8), 0])
-    a = np.flatnonzero(d == 1)
-    b = np.flatnonzero(d == -1)
+def event_bounds(mask) -> tuple[np.ndarray, np.ndarray]:
+    """Start and (exclusive) end indices of the true runs of a boolean array.
+
+    >>> [a.tolist() for a in event_bounds(np.array([0, 1, 1, 0, 1], bool))]
+    [[1, 4], [3, 5]]
+    """
+    d = np.diff(np.r_[0, np.asarray(mask).astype(np.int8), 0])
+    return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+
+
+def _event_records(a, b, t_ns, speed, names, codes):
     out = []
     for i, j in zip(a, b):  # one record per event (a handful per hour), not per sample
         sp = speed[i:j]
         out.append(
             {
-                "drifter": str(drifter),
+                "drifter": str(names[codes[i]]),
                 "start": pd.Timestamp(int(t_ns[i]), tz="UTC").isoformat(),
                 "end": pd.Timestamp(int(t_ns[j - 1]), tz="UTC").isoformat(),
                 "duration_s": float((t_ns[j - 1] - t_ns[i]) / _NS),
@@ -227,7 +248,9 @@ def reject_surfing(
     method: str = "linear",
     shore_normal_deg: float | None = None,
     direction: str = "auto",
-) -> pd.DataFrame:
+    max_speed_m_s: float = 7.0,
+    max_duration_s: float = 30.0,
+) -> tuple[pd.DataFrame, dict]:
     """Flag surfing events and treat them as gaps.
 
     Parameters
@@ -260,15 +283,23 @@ def reject_surfing(
         only the onshore component of the window velocity is tested.
     direction : {"auto", "onshore", "any"}
         ``"auto"``: onshore when ``shore_normal_deg`` is given, else any.
+    max_speed_m_s : float, default 7
+        Bore-speed ceiling, m/s: an event whose window speed exceeds it is a
+        position spike, not surfing.
+    max_duration_s : float, default 30
+        Duration ceiling, s: a longer event is transport, not surfing.
 
     Returns
     -------
-    DataFrame
+    frame : DataFrame
         A new table with the same rows plus ``surfing`` (bool).  Positions of
-        surfing samples (and of re-holed interpolated samples) are refilled or
-        NaN; ``segment`` and ``interpolated`` are recomputed.
-        ``attrs["report"]`` lists each event (start, end, duration, speeds) and
-        counts.
+        surfing samples, of events that are not surfing, and of re-holed
+        interpolated samples are refilled or NaN; ``segment`` and
+        ``interpolated`` are recomputed.
+    report : dict
+        Each surfing event (start, end, duration, speeds), the events that
+        are not surfing (``not_surfing``: kind ``spike`` or ``transport``,
+        why), and counts.
     """
     thr = surf_threshold_ms(
         speed_threshold_ms=speed_threshold_ms, depth_m=depth_m, wave_height_m=wave_height_m, bore_fraction=bore_fraction
@@ -276,6 +307,10 @@ def reject_surfing(
     for name, v in (("window_s", window_s), ("min_duration_s", min_duration_s), ("margin_s", margin_s), ("max_gap_s", max_gap_s)):
         if not (v is not None and np.isfinite(v) and v >= 0):
             raise ValueError(f"{name} must be a non-negative number of seconds, got {v!r}")
+    if not (max_speed_m_s is not None and np.isfinite(max_speed_m_s) and max_speed_m_s > thr):
+        raise ValueError(f"max_speed_m_s must be a speed above the surfing threshold {thr:g} m/s, got {max_speed_m_s!r}")
+    if not (max_duration_s is not None and np.isfinite(max_duration_s) and max_duration_s > 0):
+        raise ValueError(f"max_duration_s must be a positive number of seconds, got {max_duration_s!r}")
     if direction not in ("auto", "onshore", "any"):
         raise ValueError(f"direction must be 'auto', 'onshore' or 'any', got {direction!r}")
     if direction == "onshore" and shore_normal_deg is None:
@@ -311,6 +346,34 @@ def reject_surfing(
             margin_samples=int(round(margin_s / dt)),
         )
 
+    # physics ceilings: faster than any bore is a spike, longer than any bore ride is transport
+    ea, eb = event_bounds(surf)
+    not_surfing = []
+    hole_ev = np.zeros(n, bool)
+    if ea.size:
+        dur = (t_ns[eb - 1] - t_ns[ea]) / _NS - 2.0 * margin_s  # the run above threshold, without margins
+        sp_ok = np.where(np.isfinite(speed_all), speed_all, -np.inf)
+        vmax = np.maximum.reduceat(sp_ok, ea)
+        fast = vmax > max_speed_m_s
+        long_ = dur > max_duration_s
+        bad = fast | long_
+        if bad.any():
+            recs = _event_records(ea[bad], eb[bad], t_ns, speed_all, pd.unique(df["drifter"]), codes)
+            for r, f, lg in zip(recs, fast[bad], long_[bad]):
+                r["kind"] = "transport" if lg else "spike"
+                r["why"] = (f"{r['duration_s'] - 2 * margin_s:.0f} s above {thr:g} m/s, longer than a bore ride "
+                            f"(max_duration_s {max_duration_s:g} s)" if lg else
+                            f"window speed {r['max_speed_ms']:.1f} m/s above the bore-speed ceiling "
+                            f"(max_speed_m_s {max_speed_m_s:g} m/s)")
+                not_surfing.append(r)
+            mark = np.zeros(n + 1, np.int64)
+            np.add.at(mark, ea[bad], 1)
+            np.add.at(mark, eb[bad], -1)
+            hole_ev = np.cumsum(mark[:n]) > 0
+    removed_ev = hole_ev
+    surf = surf & ~hole_ev  # what stays is surfing
+    drop = surf | removed_ev  # samples removed from the positions (surfing or not drift)
+
     out = df.copy(deep=False)  # new columns replace, never write into, the input's arrays
     out["surfing"] = surf
     pos_cols = position_columns(df, seg_in >= 0)
@@ -324,12 +387,12 @@ def reject_surfing(
     interp_in = df["interpolated"].to_numpy(dtype=bool)
     # holes to reopen: surfing samples, and the filled samples of any dropout run that
     # touches a surfing run (they were interpolated from positions that may be surfing)
-    hole = (surf | interp_in) & (seg_in >= 0)
+    hole = (drop | interp_in) & (seg_in >= 0)
     d = np.diff(np.r_[0, hole.astype(np.int8), 0])
     ha, hb = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
-    rehole = surf.copy()
+    rehole = drop.copy()
     if ha.size:
-        csum = np.r_[0, np.cumsum(surf)]
+        csum = np.r_[0, np.cumsum(drop)]
         touched = (csum[hb] - csum[ha]) > 0
         mark = np.zeros(n + 1, np.int64)
         np.add.at(mark, ha[touched], 1)
@@ -338,7 +401,8 @@ def reject_surfing(
     for code, name in enumerate(names):
         rows = np.flatnonzero(codes == code)
         good = rows[(seg_in[rows] >= 0) & ~rehole[rows]]
-        ev = _events(surf[rows], t_ns[rows], speed_all[rows], name)
+        a_, b_ = event_bounds(surf[rows])
+        ev = _event_records(rows[a_], rows[b_ - 1] + 1, t_ns, speed_all, names, codes)
         events.extend(ev)
         per[str(name)] = {
             "events": len(ev),
@@ -377,6 +441,10 @@ def reject_surfing(
     out["interpolated"] = new_interp
     report = {
         "threshold_ms": thr,
+        "max_speed_m_s": float(max_speed_m_s),
+        "max_duration_s": float(max_duration_s),
+        "not_surfing": not_surfing,
+        "n_not_surfing": len(not_surfing),
         "direction": "onshore" if onshore else "any",
         "window_s": float(window_s),
         "min_duration_s": float(min_duration_s),
@@ -385,9 +453,8 @@ def reject_surfing(
         "events": events,
         "n_events": len(events),
         "surfing_samples": int(surf.sum()),
-        "refilled_samples": int(np.sum(surf & (new_seg >= 0))),
+        "refilled_samples": int(np.sum(drop & (new_seg >= 0))),
         "removed_samples": int(np.sum(new_seg < 0) - np.sum(seg_in < 0)),
         "drifters": per,
     }
-    out.attrs["report"] = report
-    return out
+    return out, report
