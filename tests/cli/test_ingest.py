@@ -126,7 +126,7 @@ def test_wrong_stage_file_says_what_to_run(tmp_path, logs, runner):
 def test_a_stage_refuses_a_file_that_is_past_it(tmp_path, logs, runner):
     """Filtering a velocity file would filter twice and overwrite the kept raw positions."""
     out = tmp_path / "run"
-    assert runner.invoke(cli, ["run", str(logs), "-o", str(out), "--no-figure"]).exit_code == 0
+    assert runner.invoke(cli, ["run", str(logs), "-o", str(out), "--no-figure", "--keep-stages"]).exit_code == 0
     for stage, f in [("filter", "velocity.parquet"), ("gaps", "gaps.parquet"), ("surfing", "filtered.parquet"),
                      ("velocity", "velocity.parquet")]:
         r = runner.invoke(cli, [stage, str(out / f), "-o", str(tmp_path / f"x_{stage}.parquet")])

@@ -169,7 +169,8 @@ def test_sample_deployment_against_generator_truth(sample_data):
     import json
 
     truth = json.loads((sample_data / "truth" / "citybeach_truth.json").read_text())
-    res = ingest([sample_data / "deployments" / "citybeach"])
+    # decoding only: no deployment windows, no spike QC (tested against the field-day truth)
+    res = ingest([sample_data / "deployments" / "citybeach"], config={"window": "none", "spikes": False})
     assert res.crs_epsg == truth["epsg"]
     by_file = {fr["file"].split("/")[-1]: fr for fr in res.files}
     tt = pd.read_parquet(sample_data / "truth" / "citybeach_truth.parquet")

@@ -116,19 +116,25 @@ def gaps(input, output, max_gap_s, method, interval_s, as_json, config, overwrit
               help="Interpolation used to refill.")
 @click.option("--direction", type=click.Choice(["auto", "onshore", "any"]), default="auto", show_default=True,
               help="Test the onshore component (needs a local frame) or the speed; auto: onshore if a frame is known.")
+@click.option("--max-speed-m-s", type=float, default=7.0, show_default=True, callback=positive,
+              help="Bore-speed ceiling (m/s): a faster event is a position spike, not surfing.")
+@click.option("--max-duration-s", type=float, default=30.0, show_default=True, callback=positive,
+              help="Duration ceiling (s): a longer event is transport, not surfing.")
 @json_opt
 @config_opt
 @overwrite_opt
 @handle_errors
 def surfing(input, output, speed_threshold_ms, depth_m, wave_height_m, bore_fraction, window_s,
-            min_duration_s, margin_s, max_gap_s, method, direction, as_json, config, overwrite):
+            min_duration_s, margin_s, max_gap_s, method, direction, max_speed_m_s, max_duration_s, as_json,
+            config, overwrite):
     """Detect and reject surfing events (drifter carried shoreward by a bore).
 
     Reads the output of `driftproc gaps`.  Prints each event.
     """
     params = dict(speed_threshold_ms=speed_threshold_ms, depth_m=depth_m, wave_height_m=wave_height_m,
                   bore_fraction=bore_fraction, window_s=window_s, min_duration_s=min_duration_s,
-                  margin_s=margin_s, max_gap_s=max_gap_s, method=method, direction=direction)
+                  margin_s=margin_s, max_gap_s=max_gap_s, method=method, direction=direction,
+                  max_speed_m_s=max_speed_m_s, max_duration_s=max_duration_s)
     rep = _run_stage("surfing", input, output, overwrite, params)
     _echo_report("surfing", rep, output, as_json)
 
