@@ -177,6 +177,8 @@ def noise(ctx, stationary_logs, output, deployment, threshold, segment_s, confid
         from driftproc.stages.ingest import ingest as run_ingest
 
         cfg = dict((ctx.meta.get("driftproc_config") or {}).get("ingest", {}) or {})
+        # a stationary test is not a deployment: no windows, no spike QC (the analysis judges outliers)
+        cfg.update(window="none", deployments=None, spikes=False)
         icfg = IngestConfig.from_dict(cfg, source=str(config or "config"))
         res = run_ingest(raw, fmt=fmt, config=icfg, date=date)
         for f, msg in res.errors:

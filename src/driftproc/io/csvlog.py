@@ -13,7 +13,11 @@ Bad rows
 --------
 A row whose mapped number, time or hemisphere cannot be parsed is dropped and
 counted in ``n_bad`` (by reason in ``bad_reasons``: ``bad_time``,
-``bad_number``, ``bad_hemisphere``, ``too_many_fields``).  An *empty* cell is
+``bad_number``, ``bad_hemisphere``, ``too_many_fields``, ``control_bytes``);
+the warning, and the error when no row is usable, quote one offending value
+of each reason with the format expected.  NUL and other control bytes: a
+field holding only control bytes is empty, a line holding only control bytes
+is blank, a line with one inside a field is dropped (``control_bytes``).  An *empty* cell is
 not bad: it gives NaN / NaT / -1 and ingest's QC deals with it (a missing
 position is ``NO_POSITION``).  A row with too few fields is padded with empty
 cells.  Lines starting with the comment character (``#``) are skipped.
@@ -212,15 +216,41 @@ def _tz_offset_or_zone(tz):
         ) from err
 
 
-def _decode(raw: bytes) -> str:
-    """Bytes to text: BOM removed (UTF-8/16), NUL bytes dropped, bad bytes replaced."""
+_CTRL = "\x00-\x08\x0b\x0c\x0e-\x1f\x7f"
+#: a field (between delimiters or line ends) made of control bytes only: an empty field
+_CTRL_FIELD = re.compile(rf"(?m)(^|[,;\t|])[{_CTRL}]+(?=[,;\t|]|\r?$)")
+#: a line made of control bytes only (a logger's NUL padding): a blank line
+_CTRL_LINE = re.compile(rf"(?m)^[{_CTRL}]+\r?$")
+#: any line still holding a control byte
+_CTRL_ANY_LINE = re.compile(rf"(?m)^[^\n]*[{_CTRL}][^\n]*(?:\n|$)")
+
+
+def _decode(raw: bytes) -> tuple[str, int]:
+    """Bytes to text: BOM removed (UTF-8/16), bad bytes replaced, control bytes dealt with.
+
+    Real loggers write NUL and other control bytes into text logs.  A field
+    holding nothing but control bytes (e.g. a NUL in an empty hemisphere
+    field) is an empty field, and a line of nothing but control bytes (NUL
+    padding after a power loss) a blank line; a line with a control byte
+    anywhere else (inside a number) is dropped and counted.  Returns the text
+    and the number of lines dropped.
+
+    >>> _decode(b"t,lat,ns\\n1,31.5,\\x00\\n2,3\\x001.5,S\\n\\x00\\x00\\n")
+    ('t,lat,ns\\n1,31.5,\\n\\n', 1)
+    """
     if raw.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):
         text = raw.decode("utf-16", errors="replace")
     else:
         if raw.startswith(codecs.BOM_UTF8):
             raw = raw[len(codecs.BOM_UTF8) :]
         text = raw.decode("utf-8", errors="replace")
-    return text.replace("\x00", "")
+    if not re.search(f"[{_CTRL}]", text):
+        return text, 0
+    text = _CTRL_LINE.sub("", _CTRL_FIELD.sub(r"\1", text))
+    n_bad = len(_CTRL_ANY_LINE.findall(text))
+    if n_bad:
+        text = _CTRL_ANY_LINE.sub("", text)
+    return text, n_bad
 
 
 def _sniff_delimiter(lines: list[str]) -> str | None:
@@ -538,7 +568,7 @@ def read_csv_log(path, *, mapping: dict | None = None, date: str | None = None) 
         raise InputError(f"{p}: cannot read ({err.strerror or err})") from err
     if not raw.strip():
         raise InputError(f"{p}: file is empty")
-    text = _decode(raw)
+    text, n_ctrl = _decode(raw)
     df, header, n_long, warns, delim = _read_table(text, str(p), m)
     columns = list(df.columns)
     n = len(df)
@@ -571,11 +601,19 @@ def read_csv_log(path, *, mapping: dict | None = None, date: str | None = None) 
     flag = np.zeros(n, np.uint32)
 
     # -- numbers -----------------------------------------------------------------
+    examples: dict[str, str] = {}  # reason -> one offending value and what was expected
+
+    def example(reason: str, key: str, mask, expected: str) -> None:
+        if reason not in examples and np.any(mask):
+            i = int(np.flatnonzero(mask)[0])
+            examples[reason] = f"{colname[key]} {str(df.iloc[i, cols[key]])!r} is not {expected}"
+
     for key in ("lat", "lon", "alt", "hdop", "n_sats", "fix_quality", "fix_mode", "h_acc", "sog", "cog"):
         if key in cols:
             v, b = _to_number(strings(key), decimal)
             out[key] = v
             bad["bad_number"] |= b
+            example("bad_number", key, b, f"a number (decimal mark {decimal!r})")
     ddmm = m.get("coord_format", "degrees") == "ddmm"
     for key, hkey, pos, neg in (("lat", "lat_hemisphere", "N", "S"), ("lon", "lon_hemisphere", "E", "W")):
         v = out[key]
@@ -587,6 +625,7 @@ def read_csv_log(path, *, mapping: dict | None = None, date: str | None = None) 
         if hkey in cols:
             sign, empty, b = _hemisphere(strings(hkey), pos, neg)
             bad["bad_hemisphere"] |= b | (empty & ~np.isnan(v) & (v != 0))
+            example("bad_hemisphere", hkey, b | (empty & ~np.isnan(v) & (v != 0)), f"{pos} or {neg}")
             v = np.abs(v) * sign
         out[key] = v
     if "sog" in cols:
@@ -673,6 +712,24 @@ def read_csv_log(path, *, mapping: dict | None = None, date: str | None = None) 
             bad["bad_time"] |= (time.isna() & (ds.str.strip() != "")).to_numpy()
             warns.append("date column without a time column: every row is at 00:00 of its date")
 
+    if bad["bad_time"].any():
+        if tfmt in ("unix_s", "unix_ms"):
+            expected = f"Unix time in {'seconds' if tfmt == 'unix_s' else 'milliseconds'} (time_format {tfmt!r})"
+        elif tfmt:
+            expected = f"in the time_format {tfmt!r}"
+        elif info.get("time_of_day_only"):
+            expected = "a time of day HH:MM:SS[.f] or hhmmss[.ss]"
+        else:
+            expected = ("an ISO 8601 date-time such as 2024-03-01T08:47:30Z (set [ingest.csv] time_format, "
+                        "e.g. \"%d/%m/%Y %H:%M:%S\", for another layout)")
+        if "date" in cols and "time" in cols:
+            i = int(np.flatnonzero(bad["bad_time"])[0])
+            examples["bad_time"] = (f"{colname['date']} {str(df.iloc[i, cols['date']])!r} with {colname['time']} "
+                                    f"{str(df.iloc[i, cols['time']])!r} is not a date (ISO 8601"
+                                    + (f" or date_format {dfmt!r}" if dfmt else "") + ") and " + expected)
+        else:
+            example("bad_time", "time" if "time" in cols else "date", bad["bad_time"], expected)
+
     # -- keep rows -----------------------------------------------------------------
     order = ("bad_time", "bad_number", "bad_hemisphere")
     any_bad = np.zeros(n, bool)
@@ -684,6 +741,9 @@ def read_csv_log(path, *, mapping: dict | None = None, date: str | None = None) 
         any_bad |= bad[r]
     if n_long:
         bad_reasons["too_many_fields"] = n_long
+    if n_ctrl:
+        bad_reasons["control_bytes"] = n_ctrl
+        examples["control_bytes"] = "a control byte (e.g. NUL) inside a field"
     keep = ~any_bad
     nk = int(keep.sum())
     raw_cols = {k: np.asarray(v)[keep] for k, v in out.items() if k in RAW_COLUMNS}
@@ -712,19 +772,24 @@ def read_csv_log(path, *, mapping: dict | None = None, date: str | None = None) 
         if missing:
             raise ConfigError(f"[ingest.csv] extra_columns: no column {', '.join(missing)} in {p}")
 
-    n_bad = int(any_bad.sum()) + n_long
+    n_bad = int(any_bad.sum()) + n_long + n_ctrl
+
+    def why() -> str:
+        return "; ".join(f"{k} {v}" + (f": e.g. {examples[k]}" if k in examples else "")
+                         for k, v in bad_reasons.items())
+
     if nk == 0:
-        raise ParseError(f"{p}: no usable row ({n} data rows, {n_bad} bad: {bad_reasons})")
+        raise ParseError(f"{p}: no usable row ({n + n_long + n_ctrl} data rows, all bad: {why()})")
     info["columns"] = {k: str(v) for k, v in colname.items()}
     info["delimiter"] = delim
     out_df = make_raw(nk, **raw_cols, **extras)
     if n_bad:
-        warns.append(f"{n_bad} bad rows skipped ({', '.join(f'{k}: {v}' for k, v in bad_reasons.items())})")
+        warns.append(f"{n_bad} bad rows skipped ({why()})")
     return ReadResult(
         df=out_df,
         path=str(p),
         format="csv",
-        n_records=n + n_long,
+        n_records=n + n_long + n_ctrl,
         n_bad=n_bad,
         bad_reasons=bad_reasons,
         warnings=warns,

@@ -20,6 +20,10 @@ order:
    either, the more numerous kind wins (ties go to UBX).
 5. text with at least two delimited columns    -> ``"csv"``
 6. anything else (unrecognised binary, one-column text) -> :class:`~driftproc.errors.InputError`
+   (the message suggests ``--format``)
+
+NUL and other control bytes inside a text file (real loggers write them) do
+not make it binary; see :func:`_decode_text`.
 
 The extension is only a tie-breaker of last resort: a ``.csv`` that holds
 NMEA sentences is NMEA.
@@ -58,6 +62,10 @@ _NMEA_POS_RE = re.compile(rb"\$[A-Z]{2}(GGA|RMC|GLL|GNS)[A-Z]?,")
 _BOMS = (codecs.BOM_UTF8, codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)
 _TEXT_BYTES = frozenset(range(0x20, 0x7F)) | {0x09, 0x0A, 0x0D} | frozenset(range(0x80, 0x100))
 _DELIMITERS = (",", ";", "\t", "|")
+#: C0 control bytes and DEL, except tab, LF and CR
+_CONTROL = bytes(b for b in range(0x20) if b not in (0x09, 0x0A, 0x0D)) + b"\x7f"
+#: what the unrecognised-file errors suggest
+_HINT = "; if it is a log, name its format with --format nmea|csv|gpx|ubx (and a [ingest.csv] mapping)"
 
 
 def _ubx_counts(buf: bytes) -> tuple[int, int]:
@@ -95,19 +103,29 @@ def _ubx_counts(buf: bytes) -> tuple[int, int]:
 
 
 def _decode_text(buf: bytes) -> str | None:
-    """The sniffed bytes as text, or None when they look binary."""
+    """The sniffed bytes as text, or None when they look binary.
+
+    Real loggers write the odd NUL or other control byte into a text file (an
+    empty field filled with 0x00 before the first fix, NUL padding after a
+    power loss).  Those do not make a file binary: control bytes (other than
+    tab, LF, CR) are dropped, and the rest is text when at most 5 % of the
+    bytes were control bytes and at most 1 % of what remains is not text.
+    Random binary data has 12.5 % control bytes.
+    """
     if not buf:
         return None
     if buf.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):
         return buf.decode("utf-16", errors="replace")
-    if buf.count(0) > 0:
+    stripped = buf.translate(None, _CONTROL)
+    n_control = len(buf) - len(stripped)
+    if not stripped.strip() or n_control > 0.05 * len(buf):
         return None
-    non_text = sum(1 for b in buf if b not in _TEXT_BYTES)
-    if non_text > 0.01 * len(buf):
+    non_text = sum(1 for b in stripped if b not in _TEXT_BYTES)
+    if non_text > 0.01 * len(stripped):
         return None
-    if buf.startswith(codecs.BOM_UTF8):
-        buf = buf[len(codecs.BOM_UTF8) :]
-    return buf.decode("utf-8", errors="replace")
+    if stripped.startswith(codecs.BOM_UTF8):
+        stripped = stripped[len(codecs.BOM_UTF8) :]
+    return stripped.decode("utf-8", errors="replace")
 
 
 def _looks_delimited(text: str) -> bool:
@@ -198,8 +216,8 @@ def sniff_bytes(buf: bytes, name: str = "<bytes>") -> str:
     if text is not None and _looks_delimited(text):
         return "csv"
     if text is None:
-        raise InputError(f"{name}: unrecognised binary file (not UBX, NMEA, GPX, CSV or Parquet)")
-    raise InputError(f"{name}: unrecognised text file (no NMEA sentences, not GPX, not delimited columns)")
+        raise InputError(f"{name}: unrecognised binary file (not UBX, NMEA, GPX, CSV or Parquet){_HINT}")
+    raise InputError(f"{name}: unrecognised text file (no NMEA sentences, not GPX, not delimited columns){_HINT}")
 
 
 def detect_format(path) -> str:
