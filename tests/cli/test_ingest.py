@@ -133,3 +133,76 @@ def test_a_stage_refuses_a_file_that_is_past_it(tmp_path, logs, runner):
         assert r.exit_code == 1, (stage, r.output)
         assert "has already been through" in r.output and "cannot be applied" in r.output
         assert not (tmp_path / f"x_{stage}.parquet").exists()
+
+
+# --------------------------------------------------------------------------- field days (issue 10)
+def _sheet_logs(tmp_path):
+    d = tmp_path / "fd"
+    d.mkdir()
+    (d / "D01.nmea").write_text(_log(5))
+    return d
+
+
+@pytest.mark.parametrize("sheet, match", [
+    ("drifter,deployed\nD01,2021-01-01 00:00\n", "no 'recovered' column"),
+    ("drifter,deployed,recovered\nD01,yesterday,2021-01-01 00:10\n", "deployed time 'yesterday' of D01 is not a time"),
+    ("drifter,deployed,recovered\nD01,2021-01-01 00:10,2021-01-01 00:00\n", "recovered 2021-01-01 00:00 is not after"),
+    ("drifter,deployed,recovered\nD7,2021-01-01 00:00,2021-01-01 00:10\n", r"unknown drifter\(s\) D7"),
+])
+def test_a_bad_sheet_is_one_line_exit_2_and_nothing_written(runner, tmp_path, sheet, match):
+    import re
+
+    d = _sheet_logs(tmp_path)
+    s = tmp_path / "sheet.csv"
+    s.write_text(sheet)
+    out = tmp_path / "i.parquet"
+    r = runner.invoke(cli, ["ingest", str(d), "-o", str(out), "--deployments", str(s)])
+    assert r.exit_code == 2, r.output
+    assert re.search(match, r.output) and r.output.count("\n") == 1 and "Traceback" not in r.output
+    assert not out.exists()
+
+
+def test_deployments_option_rejects_fixes_outside_the_sheet(runner, tmp_path):
+    d = _sheet_logs(tmp_path)
+    s = tmp_path / "sheet.csv"
+    s.write_text("drifter,deployed,recovered\nD01,2021-01-01T00:00:01Z,2021-01-01T00:00:03Z\n")
+    out = tmp_path / "i.parquet"
+    r = runner.invoke(cli, ["ingest", str(d), "-o", str(out), "--deployments", str(s), "--json"])
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.output)
+    assert rep["windows"][0]["source"] == "sheet" and [c["kind"] for c in rep["cuts"]] == ["outside_sheet"] * 2
+    df, meta = read_stage(out)
+    assert (~df.rejected).sum() == 3 and meta.history[0]["parameters"]["deployments"] == str(s)
+
+
+def test_window_none_keeps_a_stationary_log_and_nothing_usable_exits_1(runner, tmp_path):
+    d = _sheet_logs(tmp_path)
+    out = tmp_path / "i.parquet"
+    assert runner.invoke(cli, ["ingest", str(d), "-o", str(out), "--window", "none"]).exit_code == 0
+    # a sheet whose only window misses every fix: no usable fix, exit 1, one line, no file
+    s = tmp_path / "sheet.csv"
+    s.write_text("drifter,deployed,recovered\nD01,2021-01-02T00:00Z,2021-01-02T01:00Z\n")
+    out2 = tmp_path / "j.parquet"
+    r = runner.invoke(cli, ["ingest", str(d), "-o", str(out2), "--deployments", str(s)])
+    assert r.exit_code == 1 and not out2.exists()
+    assert "no usable fix in D01.nmea: 5 fixes, all rejected (OUT_OF_WATER 5)" in r.output
+
+
+def test_nul_bytes_in_a_csv_logger_file_are_read(runner, tmp_path):
+    p = tmp_path / "logger.csv"
+    p.write_bytes(b"time,lat,ns,lon,ew\n2021-01-01T00:00:00Z,,\x00,,\n"
+                  + b"".join(b"2021-01-01T00:00:%02dZ,31.95,S,115.75,E\n" % k for k in range(1, 6))
+                  + b"2021-01-01T00:00:06Z,31.9\x005,S,115.75,E\n" + b"\x00" * 64)
+    out = tmp_path / "i.parquet"
+    r = runner.invoke(cli, ["ingest", str(p), "-o", str(out), "--window", "none"])
+    assert r.exit_code == 0, r.output
+    assert "bad lines: 1 (control_bytes 1)" in r.output
+    df, _ = read_stage(out)
+    assert (~df.rejected).sum() == 5 and len(df) == 6
+
+
+def test_unrecognised_file_suggests_format(runner, tmp_path):
+    p = tmp_path / "x.dat"
+    p.write_bytes(bytes(range(256)) * 4)
+    r = runner.invoke(cli, ["ingest", str(p), "-o", str(tmp_path / "i.parquet")])
+    assert r.exit_code == 1 and "--format" in r.output

@@ -187,3 +187,14 @@ def test_property_any_bytes_give_a_format_or_input_error(buf):
         assert sniff_bytes(buf) in FORMATS
     except InputError:
         pass
+
+
+def test_control_bytes_in_text_logs_are_not_binary():
+    """Real loggers write NULs into empty fields and pad files with NUL blocks (issue 10)."""
+    rows = b"".join(b"2021-01-01T00:00:%02dZ,-31.95,115.75,\x00\n" % k for k in range(30))
+    assert sniff_bytes(b"time,lat,lon,ns\n" + rows + b"\x00" * 512) == "csv"
+    nmea = b"$GPGGA,000010,,\x00,,,0,00,,,M,,M,,*4F\r\n" + b"".join(
+        b"$GPGGA,0000%02d,3157.0000,S,11545.0000,E,1,08,1.0,10.0,M,-30.0,M,,*00\r\n" % k for k in range(20))
+    assert sniff_bytes(nmea) == "nmea"
+    with pytest.raises(InputError, match="--format"):
+        sniff_bytes(bytes(range(256)) * 8)

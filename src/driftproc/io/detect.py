@@ -116,9 +116,10 @@ def _decode_text(buf: bytes) -> str | None:
         return None
     if buf.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):
         return buf.decode("utf-16", errors="replace")
-    stripped = buf.translate(None, _CONTROL)
-    n_control = len(buf) - len(stripped)
-    if not stripped.strip() or n_control > 0.05 * len(buf):
+    unpadded = re.sub(rb"\x00{4,}", b"", buf)  # NUL padding (blocks a logger writes after a power loss)
+    stripped = unpadded.translate(None, _CONTROL)
+    n_control = len(unpadded) - len(stripped)
+    if not stripped.strip() or n_control > 0.05 * len(unpadded):
         return None
     non_text = sum(1 for b in stripped if b not in _TEXT_BYTES)
     if non_text > 0.01 * len(stripped):

@@ -25,7 +25,8 @@ oceanographer's reading of the track):
    which raises ``v60`` by at most about 1.7 m/s.
 3. **Vehicle**: ``v60 >= vehicle_speed_m_s`` (3 m/s).  No current and no
    walker moves at that speed for a minute, and no bore lasts a minute.  Each
-   such window is cut whole (the fixes within 30 s of a detected centre).
+   such window is cut whole (the fixes within 30 s of a detected centre): a
+   drift that starts straight off a moving boat loses its first ~45 s.
 4. **Walking / carried**: ``walk_speed_m_s <= v60 < vehicle_speed_m_s``
    (1.0 m/s: above the 0.5-0.8 m/s of surfzone rip necks, at the slow end of
    the 1.0-1.5 m/s at which people walk and wade), a straight path,
