@@ -268,3 +268,18 @@ def test_times_pandas_cannot_hold_and_mixed_offsets(tmp_path):
     d = "date,time,lat,lon\n0001-01-12,10:00:00,1,2\n2024-01-12,10:00:00,1,2\n"
     r = read_csv_log(write(tmp_path, d, "d.csv"))
     assert r.bad_reasons == {"bad_time": 1} and r.df.time[0] == pd.Timestamp("2024-01-12 10:00", tz="UTC")
+
+
+def test_unparseable_times_quote_one_value_and_the_format_expected(tmp_path):
+    """Issue 14: the error shows one offending value and the format, not a Python dict."""
+    p = write(tmp_path, "time,lat,lon\nday 3 10h00,-31.9,115.7\nday 3 10h01,-31.9,115.7\n", "t.csv")
+    with pytest.raises(ParseError) as ei:
+        read_csv_log(p)
+    msg = str(ei.value)
+    assert "time 'day 3 10h00' is not an ISO 8601 date-time" in msg and "time_format" in msg
+    assert "{" not in msg and "\n" not in msg
+    with pytest.raises(ParseError, match=r"time '2024-01-01T00:00:00Z' is not in the time_format '%d/%m/%Y %H:%M:%S'"):
+        read_csv_log(write(tmp_path, "time,lat,lon\n2024-01-01T00:00:00Z,-31.9,115.7\n", "u.csv"),
+                     mapping={"time_format": "%d/%m/%Y %H:%M:%S"})
+    with pytest.raises(ParseError, match=r"lat 'abc' is not a number"):
+        read_csv_log(write(tmp_path, "time,lat,lon\n2024-01-01T00:00:00Z,abc,115.7\n", "n.csv"))
