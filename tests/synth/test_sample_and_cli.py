@@ -19,7 +19,7 @@ def regenerated(tmp_path_factory):
     out = tmp_path_factory.mktemp("sample")
     res = CliRunner().invoke(synth, ["sample", "-o", str(out)])
     assert res.exit_code == 0, res.output
-    assert "wrote 14 files" in res.output
+    assert "wrote 18 files" in res.output
     return out
 
 
@@ -42,7 +42,7 @@ def _assert_tables_match(new, old, rel):
 
 def test_sample_regenerates_byte_identical(regenerated, sample_data):
     files = sorted(p.relative_to(regenerated) for p in regenerated.rglob("*") if p.is_file())
-    assert len(files) == 14
+    assert len(files) == 18
     for rel in files:
         new, old = regenerated / rel, sample_data / rel
         assert old.exists(), f"{rel} is not committed"

@@ -79,7 +79,7 @@ __all__ = ["WindowParams", "in_water_mask", "mask_to_windows", "windows_to_mask"
 
 _NS = 1_000_000_000
 #: cut kinds, by their code in the label array (0 = kept)
-KINDS = {1: "stationary", 2: "walking", 3: "vehicle", 4: "short"}
+KINDS = {1: "stationary", 2: "walking", 3: "vehicle", 4: "short", 5: "stationary"}
 
 
 @dataclass(frozen=True)
@@ -304,12 +304,13 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
                 tt = t[seg]
                 if k >= 2 and abs(tt[k - 1] - tt[0]) >= p.end_still_s:
                     if first:
-                        label[a: a + k] = 1
+                        label[a: a + k] = 5
                     else:
-                        label[b - k: b] = 1
+                        label[b - k: b] = 5
     # remnants between cuts too short to be a deployment
     ka, kb = _runs(label == 0)
     if (label != 0).any():  # a record with no cut at all is left whole, however short
+        # (codes 1-5; 5: a still end of a drift)
         for a, b in zip(ka, kb):
             if t[b - 1] - t[a] < p.min_drift_s:
                 label[a:b] = 4
@@ -336,6 +337,9 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
             ss = float(np.nanmedian(straight[sa:sb][sel])) if sel.any() else float("nan")
             why = (f"straight ({ss:.2f} >= {p.walk_straightness:g}), steady run at {vv:.2f} m/s "
                    f">= {p.walk_speed_m_s:g} m/s: walked or carried")
+        elif k == 5:
+            why = (f"within {p.end_radius_m:g} m of the drift's {'first' if b < m_full and label_full[b] == 0 else 'last'} "
+                   f"position for {dur:.0f} s (>= {p.end_still_s:g} s): held or lying still")
         elif k == 1:
             why = (f"position scatter {np.nanmin(rad[sa:sb]):.1f} m RMS over "
                    f"{p.still_window_s:g} s <= {p.still_radius_m:g} m (GPS error only)")

@@ -18,6 +18,7 @@ from driftproc.errors import OutputError
 from driftproc.synth._atomic import atomic_write_text
 from driftproc.synth.currents import RipCurrentField
 from driftproc.synth.deployment import DeploymentConfig, SurfingModel, simulate_deployment, write_nmea, write_truth
+from driftproc.synth.fieldday import FieldDayConfig, simulate_fieldday, write_fieldday
 from driftproc.synth.frame import CITY_BEACH, ShoreFrame
 from driftproc.synth.stationary import StationaryConfig, simulate_stationary, write_stationary
 from driftproc.synth.waves import WaveField
@@ -46,7 +47,10 @@ def sample_configs() -> dict:
         waves=WaveField(orbital_velocity_m_s=0.35), surfing=SurfingModel(margin_s=60.0),
     )
     st = StationaryConfig(match_target_std=True)
-    return {"citybeach": main, "citybeach_b": b, "stationary": st}
+    # one logger's whole field day (land, car, car park, walk, two water legs, walk back), kept small
+    fd = FieldDayConfig(name="fieldday", start_utc="2024-03-01T00:00:00", n_drifters=1, land_s=(200, 300),
+                        parked_s=(400, 600), leg_s=(600, 800), land_after_s=(200, 300), lab_xy_m=(2500.0, 1500.0))
+    return {"citybeach": main, "citybeach_b": b, "stationary": st, "fieldday": fd}
 
 
 def make_sample_data(out_dir: str | Path, seed: int = SAMPLE_SEED, *, overwrite: bool = False) -> dict:
@@ -57,8 +61,9 @@ def make_sample_data(out_dir: str | Path, seed: int = SAMPLE_SEED, *, overwrite:
         deployments/citybeach/D01.nmea ... D04.nmea
         deployments/citybeach_b/D01.nmea, D02.nmea
         stationary/stationary.nmea
+        fieldday/D01.nmea, fieldday/deployments.csv
         truth/citybeach_truth.{parquet,json}, citybeach_b_truth.{parquet,json},
-              stationary_truth.{json,parquet}
+              stationary_truth.{json,parquet}, fieldday_truth.{parquet,json}
         README.md
 
     Parameters
@@ -89,6 +94,9 @@ def make_sample_data(out_dir: str | Path, seed: int = SAMPLE_SEED, *, overwrite:
     st = simulate_stationary(cfgs["stationary"], seed=sub_seed(seed, 2))
     written += write_stationary(st, out / "stationary" / "stationary.nmea", out / "truth", overwrite=overwrite)
     metas["stationary"] = st.meta
+    fd = simulate_fieldday(cfgs["fieldday"], seed=sub_seed(seed, 3))
+    written += write_fieldday(fd, out / "fieldday", truth_dir=out / "truth", overwrite=overwrite)
+    metas["fieldday"] = json.loads((out / "truth" / "fieldday_truth.json").read_text())
     atomic_write_text(readme, _readme(out, written, metas, seed))
     written.append(readme)
     return {"seed": seed, "files": {str(p.relative_to(out)): p.stat().st_size for p in written}}
@@ -96,6 +104,27 @@ def make_sample_data(out_dir: str | Path, seed: int = SAMPLE_SEED, *, overwrite:
 
 def _sha(p: Path) -> str:
     return hashlib.sha256(p.read_bytes()).hexdigest()[:16]
+
+
+def _fieldday_lines(m: dict) -> str:
+    """README section of the field day."""
+    out = ["## A whole field day (`fieldday/`)", "",
+           "One logger's day as a field team lives it (`driftproc.synth.simulate_fieldday`): switched on in",
+           "the lab, driven to the beach, left in the car park, walked into the water, two drifts (a",
+           "relaunch), walked back. Position spikes of tens of metres to kilometres are written as ordinary",
+           "valid fixes. `deployments.csv` is the team's sheet: local time (+08:00), to the minute.",
+           "Process it with and without the sheet:", "",
+           "```", "driftproc run sample_data/fieldday/D01.nmea -o out_sheet --deployments sample_data/fieldday/deployments.csv",
+           "driftproc run sample_data/fieldday/D01.nmea -o out_auto          # automatic in-water windows", "```", ""]
+    for did, d in m["drifters"].items():
+        out.append(f"* `{did}.nmea`: {d['power_on']} to {d['off']}, {d['seconds']} s, of which {d['water_seconds']} s "
+                   f"in the water; {len(d['spikes'])} spikes ({d['spiked_fixes']} fixes); timeline (UTC):")
+        for seg in d["segments"]:
+            out.append(f"  * {seg['kind']}: {seg['start'][11:19]}-{seg['end'][11:19]} ({seg['seconds']} s)")
+    out.append("* truth: `truth/fieldday_truth.parquet` (per second: `kind`, `in_water`, `leg`, true position, "
+               "`u_true`, `v_true`, `surfing`, `logged`, `spike`, `spike_offset_m`) and `truth/fieldday_truth.json` "
+               "(timeline, spikes, parameters).")
+    return "\n".join(out)
 
 
 def _readme(out: Path, written: list[Path], metas: dict, seed: int) -> str:
@@ -166,6 +195,8 @@ checksum, a line cut mid-sentence, two or three bytes of binary garbage). Latitu
   (after rounding to 0.0001': {g['realised_logged_after_quantisation']['easting']} /
   {g['realised_logged_after_quantisation']['northing']} m; the realisation is rescaled to the paper's values,
   see `docs/sample_data.md`); {len(s['corrupt_lines'])} corrupt lines.
+
+{_fieldday_lines(metas["fieldday"])}
 
 ## Truth (`truth/`)
 
