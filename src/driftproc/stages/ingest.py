@@ -583,7 +583,7 @@ def apply_windows(df: pd.DataFrame, cfg: IngestConfig) -> tuple[pd.DataFrame, di
                                 "give a deployment sheet, or --window none for a stationary test")
                 src, w, inside = "none", np.zeros((0, 2), np.int64), np.ones(b - a, bool)
             else:
-                w = mask_to_windows(t[ok], keep)
+                w = mask_to_windows(t[ok], keep, max_gap_s=wparams.still_window_s)
                 inside = windows_to_mask(t, w) & has_t[sl]
                 for c in cl:
                     i, j = ok[c["start"]], ok[c["end"]]

@@ -349,9 +349,21 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
     return keep, label_full, cuts
 
 
-def mask_to_windows(t_ns: np.ndarray, keep: np.ndarray) -> np.ndarray:
-    """Windows ``[first, last]`` (int64 ns, shape (k, 2)) of the runs of kept fixes."""
-    a, b = _runs(np.asarray(keep, bool))
+def mask_to_windows(t_ns: np.ndarray, keep: np.ndarray, *, max_gap_s: float | None = None) -> np.ndarray:
+    """Windows ``[first, last]`` (int64 ns, shape (k, 2)) of the runs of kept fixes.
+
+    With ``max_gap_s``, a run is also split where consecutive fixes are more
+    than that apart (the logger was off in between).
+    """
+    keep = np.asarray(keep, bool)
+    if max_gap_s is not None and keep.size > 1:
+        t_ns = np.asarray(t_ns, np.int64)
+        brk = np.flatnonzero(np.diff(t_ns) > max_gap_s * _NS)  # split between brk and brk + 1
+        if brk.size:
+            # insert a False between the two fixes of each long gap
+            keep = np.insert(keep, brk + 1, False)
+            t_ns = np.insert(t_ns, brk + 1, t_ns[brk])
+    a, b = _runs(keep)
     return np.column_stack([t_ns[a], t_ns[b - 1]]).astype(np.int64) if a.size else np.zeros((0, 2), np.int64)
 
 
