@@ -23,8 +23,10 @@ oceanographer's reading of the track):
    contribute below 0.1 m/s; a surfzone current, 0.1-1 m/s.  A bore carries a
    drifter at ``sqrt(g (h + H))`` (2.5-5 m/s) for 5-20 s only, i.e. 15-100 m,
    which raises ``v60`` by at most about 1.7 m/s.
-3. **Vehicle**: ``v60 >= vehicle_speed_m_s`` (3 m/s).  No current and no
-   walker moves at that speed for a minute, and no bore lasts a minute.  Each
+3. **Vehicle**: ``v60 >= vehicle_speed_m_s`` (3 m/s) for at least
+   ``vehicle_min_s`` (20 s) of window centres.  No current and no walker
+   moves at that speed for a minute, and no bore lasts a minute; a shorter
+   run is a spike that reached a window end, not a drive.  Each
    such window is cut whole (the fixes within 30 s of a detected centre): a
    drift that starts straight off a moving boat loses its first ~45 s.
 4. **Walking / carried**: ``walk_speed_m_s <= v60 < vehicle_speed_m_s``
@@ -90,6 +92,7 @@ class WindowParams:
     speed_window_s: float = 60.0
     step_s: float = 10.0
     vehicle_speed_m_s: float = 3.0
+    vehicle_min_s: float = 20.0
     walk_speed_m_s: float = 1.0
     walk_straightness: float = 0.8
     walk_unsteadiness: float = 0.3
@@ -265,6 +268,12 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
               & (np.nan_to_num(straight, nan=0.0) >= p.walk_straightness)
               & (np.nan_to_num(unsteady, nan=np.inf) <= p.walk_unsteadiness))
 
+    # a vehicle is a *sustained* speed: a centre run shorter than vehicle_min_s is a spike that
+    # got through the running median into a window end, or a burst, not a drive
+    va, vb = _runs(veh_c)
+    for a, b in zip(va, vb):  # a few runs per day
+        if t[b - 1] - t[a] < p.vehicle_min_s:
+            veh_c[a:b] = False
     still = _dilate(still_c, lo_s, hi_s)
     # a window that passes the test may end in the first metres of a departure: trim each
     # stationary run at either end to the fixes within 2 still_radius_m of its median position

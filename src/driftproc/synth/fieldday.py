@@ -205,7 +205,7 @@ def _stranded(speed_m_s: NDArray, cfg: "FieldDayConfig") -> int:
         return slow.size
     run = np.convolve(slow.astype(np.int64), np.ones(k, np.int64), "valid") == k  # run[i]: slow[i:i+k]
     hit = np.flatnonzero(run[300:])
-    return slow.size if hit.size == 0 else 300 + int(hit[0]) + k
+    return slow.size if hit.size == 0 else 300 + int(hit[0])
 
 
 def _minute(t_s: int) -> int:
