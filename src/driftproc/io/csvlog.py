@@ -65,7 +65,7 @@ import pandas as pd
 
 from driftproc.errors import ConfigError, InputError, ParseError
 from driftproc.io.base import RAW_COLUMNS, ReadResult, make_raw
-from driftproc.schema import KNOT_MS, Flag, FixQuality
+from driftproc.schema import KNOT_MS, FixQuality, Flag
 
 __all__ = ["read_csv_log", "CSV_MAPPING_KEYS", "AUTO_NAMES", "COLUMN_KEYS"]
 
@@ -714,7 +714,8 @@ def read_csv_log(path, *, mapping: dict | None = None, date: str | None = None) 
 
     if bad["bad_time"].any():
         if tfmt in ("unix_s", "unix_ms"):
-            expected = f"Unix time in {'seconds' if tfmt == 'unix_s' else 'milliseconds'} (time_format {tfmt!r})"
+            unit = "seconds" if tfmt == "unix_s" else "milliseconds"
+            expected = f"Unix time in {unit} (time_format {tfmt!r})"
         elif tfmt:
             expected = f"in the time_format {tfmt!r}"
         elif info.get("time_of_day_only"):
@@ -724,8 +725,9 @@ def read_csv_log(path, *, mapping: dict | None = None, date: str | None = None) 
                         "e.g. \"%d/%m/%Y %H:%M:%S\", for another layout)")
         if "date" in cols and "time" in cols:
             i = int(np.flatnonzero(bad["bad_time"])[0])
-            examples["bad_time"] = (f"{colname['date']} {str(df.iloc[i, cols['date']])!r} with {colname['time']} "
-                                    f"{str(df.iloc[i, cols['time']])!r} is not a date (ISO 8601"
+            examples["bad_time"] = (f"{colname['date']} {str(df.iloc[i, cols['date']])!r} with "
+                                    f"{colname['time']} {str(df.iloc[i, cols['time']])!r} is not a date "
+                                    "(ISO 8601"
                                     + (f" or date_format {dfmt!r}" if dfmt else "") + ") and " + expected)
         else:
             example("bad_time", "time" if "time" in cols else "date", bad["bad_time"], expected)

@@ -218,7 +218,8 @@ def sniff_bytes(buf: bytes, name: str = "<bytes>") -> str:
         return "csv"
     if text is None:
         raise InputError(f"{name}: unrecognised binary file (not UBX, NMEA, GPX, CSV or Parquet){_HINT}")
-    raise InputError(f"{name}: unrecognised text file (no NMEA sentences, not GPX, not delimited columns){_HINT}")
+    raise InputError(f"{name}: unrecognised text file (no NMEA sentences, not GPX, not delimited "
+                     f"columns){_HINT}")
 
 
 def detect_format(path) -> str:

@@ -32,7 +32,6 @@ metadata (``meta.extra["windows"]``).
 
 from __future__ import annotations
 
-import datetime as _dt
 import logging
 import os
 from dataclasses import asdict, dataclass, field
@@ -130,7 +129,7 @@ class IngestConfig:
     spike_params: dict = field(default_factory=dict)
 
     @classmethod
-    def from_dict(cls, d: dict | None, source: str = "config") -> "IngestConfig":
+    def from_dict(cls, d: dict | None, source: str = "config") -> IngestConfig:
         d = dict(d or {})
         known = {f for f in cls.__dataclass_fields__}
         for k in d:
@@ -540,8 +539,9 @@ def apply_windows(df: pd.DataFrame, cfg: IngestConfig) -> tuple[pd.DataFrame, di
         logged = set(pd.unique(df["drifter"]).astype(str))
         unknown = sorted(set(sheet_w) - logged)
         if unknown and len(unknown) == len(sheet_w):
-            raise SheetError(f"{cfg.deployments}: unknown drifter(s) {', '.join(unknown)}: no log has these ids "
-                             f"(logged: {', '.join(sorted(logged))}); map file stems in [ingest.drifters]")
+            raise SheetError(f"{cfg.deployments}: unknown drifter(s) {', '.join(unknown)}: no log has these "
+                             f"ids (logged: {', '.join(sorted(logged))}); map file stems in "
+                             "[ingest.drifters]")
         for d in unknown:
             warnings.append(f"{cfg.deployments}: drifter {d} has sheet rows but no log")
         for d in sorted(logged - set(sheet_w)):
@@ -572,8 +572,9 @@ def apply_windows(df: pd.DataFrame, cfg: IngestConfig) -> tuple[pd.DataFrame, di
             inside = windows_to_mask(t, w) & has_t[sl]
             runs = np.diff(np.r_[0, (~inside & has_t[sl]).astype(np.int8), 0])
             for i, j in zip(np.flatnonzero(runs == 1), np.flatnonzero(runs == -1)):
-                cuts.append({"drifter": did, "start": _iso(t[i]), "end": _iso(t[j - 1]), "kind": "outside_sheet",
-                             "why": f"outside every row of {Path(cfg.deployments).name} for {did}",
+                cuts.append({"drifter": did, "start": _iso(t[i]), "end": _iso(t[j - 1]),
+                             "kind": "outside_sheet",
+                             "why": f"outside every row of {Path(str(cfg.deployments)).name} for {did}",
                              "fixes": int(j - i)})
         elif src == "auto" and ok.size >= 3:
             keep, _, cl = in_water_mask(t[ok] / 1e9, e_all[sl][ok], n_all[sl][ok], wparams)
@@ -593,7 +594,8 @@ def apply_windows(df: pd.DataFrame, cfg: IngestConfig) -> tuple[pd.DataFrame, di
             src, w, inside = "none", np.zeros((0, 2), np.int64), np.ones(b - a, bool)
         if src == "none":
             if ok.size:
-                windows.append({"drifter": did, "start": _iso(t[ok[0]]), "end": _iso(t[ok[-1]]), "source": "none"})
+                windows.append({"drifter": did, "start": _iso(t[ok[0]]), "end": _iso(t[ok[-1]]),
+                                "source": "none"})
         else:
             windows.extend({"drifter": did, "start": _iso(x), "end": _iso(y), "source": src} for x, y in w)
             fl = flag[sl]
@@ -611,7 +613,8 @@ def apply_windows(df: pd.DataFrame, cfg: IngestConfig) -> tuple[pd.DataFrame, di
                     why = (f"{x['offset_m']:.0f} m from the local track (> {sparams.spike_distance_m:g} m)"
                            if x["kind"] == "spike" else
                            f"jump of {x['offset_m']:.0f} m faster than {sparams.spike_speed_m_s:g} m/s; "
-                           + ("the shorter side flagged" if flagged else "long tracks on both sides: not flagged"))
+                           + ("the shorter side flagged" if flagged
+                              else "long tracks on both sides: not flagged"))
                     spikes.append({"drifter": did, "start": _iso(t[i]), "end": _iso(t[j]), "kind": x["kind"],
                                    "why": why, "fixes": int(j - i + 1), "offset_m": round(x["offset_m"], 2),
                                    "flagged": bool(flagged)})
@@ -842,7 +845,8 @@ def format_windows(res: IngestResult) -> list[str]:
     mode = rep.get("mode", "?")
     out = [f"in-water windows ({'sheet ' + str(rep.get('sheet')) if mode == 'sheet' else mode}):"]
     for w in res.windows:
-        out.append(f"  {w['drifter']:<12} {w['start'][:10]} {_hms(w['start'])}-{_hms(w['end'])}  ({w['source']})")
+        out.append(f"  {w['drifter']:<12} {w['start'][:10]} {_hms(w['start'])}-{_hms(w['end'])}  "
+                   f"({w['source']})")
     if res.cuts:
         out.append("cut as out of the water:")
         for c in res.cuts:
@@ -851,7 +855,8 @@ def format_windows(res: IngestResult) -> list[str]:
     flagged = [x for x in res.spikes if x["flagged"]]
     if res.spikes:
         out.append(f"position spikes: {len(flagged)} flagged ({sum(x['fixes'] for x in flagged)} fixes)"
-                   + (f", {len(res.spikes) - len(flagged)} jumps not flagged" if len(flagged) < len(res.spikes) else ""))
+                   + (f", {len(res.spikes) - len(flagged)} jumps not flagged"
+                      if len(flagged) < len(res.spikes) else ""))
     return out
 
 

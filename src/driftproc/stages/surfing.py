@@ -308,7 +308,8 @@ def reject_surfing(
         if not (v is not None and np.isfinite(v) and v >= 0):
             raise ValueError(f"{name} must be a non-negative number of seconds, got {v!r}")
     if not (max_speed_m_s is not None and np.isfinite(max_speed_m_s) and max_speed_m_s > thr):
-        raise ValueError(f"max_speed_m_s must be a speed above the surfing threshold {thr:g} m/s, got {max_speed_m_s!r}")
+        raise ValueError(f"max_speed_m_s must be a speed above the surfing threshold {thr:g} m/s, "
+                         f"got {max_speed_m_s!r}")
     if not (max_duration_s is not None and np.isfinite(max_duration_s) and max_duration_s > 0):
         raise ValueError(f"max_duration_s must be a positive number of seconds, got {max_duration_s!r}")
     if direction not in ("auto", "onshore", "any"):
@@ -359,9 +360,10 @@ def reject_surfing(
         bad = fast | long_
         if bad.any():
             recs = _event_records(ea[bad], eb[bad], t_ns, speed_all, pd.unique(df["drifter"]), codes)
-            for r, f, lg in zip(recs, fast[bad], long_[bad]):
+            for r, lg in zip(recs, long_[bad], strict=True):
                 r["kind"] = "transport" if lg else "spike"
-                r["why"] = (f"{r['duration_s'] - 2 * margin_s:.0f} s above {thr:g} m/s, longer than a bore ride "
+                r["why"] = (f"{r['duration_s'] - 2 * margin_s:.0f} s above {thr:g} m/s, longer than a bore "
+                            "ride "
                             f"(max_duration_s {max_duration_s:g} s)" if lg else
                             f"window speed {r['max_speed_ms']:.1f} m/s above the bore-speed ceiling "
                             f"(max_speed_m_s {max_speed_m_s:g} m/s)")

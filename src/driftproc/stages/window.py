@@ -66,8 +66,8 @@ every cut is reported with its start, end, kind (``vehicle``, ``walking``,
 ``stationary``, ``short``) and why (the measured value against the
 threshold).  Everything is vectorised (a running median, cumulative sums,
 ``searchsorted`` windows, evaluated every 5 s and carried to every fix);
-the only Python loops are over drifters and over the handful of cut runs.  Thresholds and their measured effect:
-docs/processing.md, "Deployment windows".
+the only Python loops are over drifters and over the handful of cut runs.
+Thresholds and their measured effect: docs/processing.md, "Deployment windows".
 """
 
 from __future__ import annotations
@@ -75,7 +75,6 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-import pandas as pd
 
 __all__ = ["WindowParams", "in_water_mask", "mask_to_windows", "windows_to_mask", "KINDS"]
 
@@ -347,13 +346,14 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
             why = (f"straight ({ss:.2f} >= {p.walk_straightness:g}), steady run at {vv:.2f} m/s "
                    f">= {p.walk_speed_m_s:g} m/s: walked or carried")
         elif k == 5:
-            why = (f"within {p.end_radius_m:g} m of the drift's {'first' if b < m_full and label_full[b] == 0 else 'last'} "
+            end = "first" if b < m_full and label_full[b] == 0 else "last"
+            why = (f"within {p.end_radius_m:g} m of the drift's {end} "
                    f"position for {dur:.0f} s (>= {p.end_still_s:g} s): held or lying still")
         elif k == 1:
             why = (f"position scatter {np.nanmin(rad[sa:sb]):.1f} m RMS over "
                    f"{p.still_window_s:g} s <= {p.still_radius_m:g} m (GPS error only)")
         else:
-            why = f"{dur:.0f} s between cuts, shorter than the {p.min_drift_s:g} s a deployment lasts at least"
+            why = f"{dur:.0f} s between cuts, shorter than the {p.min_drift_s:g} s a deployment lasts"
         cuts.append({"start": int(a), "end": int(b - 1), "kind": KINDS[k], "why": why})
     return keep, label_full, cuts
 

@@ -191,7 +191,7 @@ def _line(p0, p1, speed: float) -> tuple[NDArray, NDArray]:
     return p0[0] + f * (p1[0] - p0[0]), p0[1] + f * (p1[1] - p0[1])
 
 
-def _stranded(speed_m_s: NDArray, cfg: "FieldDayConfig") -> int:
+def _stranded(speed_m_s: NDArray, cfg: FieldDayConfig) -> int:
     """Length of a water leg: where the drifter strands, the team picks it up.
 
     A drifter carried into the swash stops (the simulated current vanishes at
@@ -252,7 +252,7 @@ def simulate_fieldday(config: FieldDayConfig | None = None, *, seed: int = 0) ->
     for d, did in enumerate(ids):
         parts: list[tuple[str, int, NDArray, NDArray, dict]] = []  # kind, leg, x, y, extra
 
-        def stay(kind, xy, n):
+        def stay(kind, xy, n, parts=parts):
             parts.append((kind, -1, np.full(n, xy[0]), np.full(n, xy[1]), {}))
 
         lab = np.array(cfg.lab_xy_m) + rng.normal(0, 20, 2)
@@ -277,7 +277,8 @@ def simulate_fieldday(config: FieldDayConfig | None = None, *, seed: int = 0) ->
             wx, wy = _line(here, (xw[0], yw[0]), float(rng.uniform(*cfg.walk_speed_m_s)))
             parts.append(("walk", -1, wx[:-1], wy[:-1], {}))
             parts.append(("water", k, xw, yw, {"u": g["u_true"].to_numpy(), "v": g["v_true"].to_numpy(),
-                                               "surf": g["surfing"].to_numpy(), "logged": g["logged"].to_numpy()}))
+                                               "surf": g["surfing"].to_numpy(),
+                                               "logged": g["logged"].to_numpy()}))
             here = np.array([xw[-1], yw[-1]])
             stay("pickup", here, int(rng.integers(*cfg.pickup_s)))
         wx, wy = _line(here, park, float(rng.uniform(*cfg.walk_speed_m_s)))
@@ -336,12 +337,14 @@ def simulate_fieldday(config: FieldDayConfig | None = None, *, seed: int = 0) ->
         sats, hdop = sats_hdop(cfg.logger, rng, n, 1)
         # RMC speed and course: the true antenna motion (finite difference), or the water truth
         ve, vn = np.gradient(e_true), np.gradient(n_true)
-        alt = cfg.logger.msl_offset_m + err["vertical"][:, 0] + np.where(np.isin(kind, ("land", "car")), 25.0, 0.0)
+        inland = np.isin(kind, ("land", "car"))
+        alt = cfg.logger.msl_offset_m + err["vertical"][:, 0] + np.where(inland, 25.0, 0.0)
         sel = np.flatnonzero(logged | (np.arange(n) < n_nofix))
         ep = {
             "t_s": tt[sel], "fix": logged[sel], "lat": lat[sel], "lon": lon[sel], "n_sats": sats[sel, 0],
             "hdop": hdop[sel, 0], "alt_m": alt[sel], "sog_knots": np.hypot(ve, vn)[sel] / KNOT_M_S,
-            "cog_deg": np.rad2deg(np.arctan2(ve, vn))[sel] % 360.0, "gsa": (tt[sel] % cfg.logger.gsv_interval_s) == 0,
+            "cog_deg": np.rad2deg(np.arctan2(ve, vn))[sel] % 360.0,
+            "gsa": (tt[sel] % cfg.logger.gsv_interval_s) == 0,
         }
         cor = corruptions(rng, np.flatnonzero(ep["fix"]), cfg.logger.corrupt_rate_per_line)
         epochs[did], corrs[did], skies[did] = ep, cor, sky(rng, int(tt[0]))
@@ -354,9 +357,9 @@ def simulate_fieldday(config: FieldDayConfig | None = None, *, seed: int = 0) ->
         # --- the sheet: each leg's release and recovery to the nearest minute, local time -------
         segs = []
         kinds_run = np.r_[True, kind[1:] != kind[:-1]]
-        starts = np.flatnonzero(kinds_run)
-        ends = np.r_[starts[1:], n]
-        for a, b in zip(starts, ends):
+        seg_a = np.flatnonzero(kinds_run)
+        seg_b = np.r_[seg_a[1:], n]
+        for a, b in zip(seg_a, seg_b):
             segs.append({"kind": str(kind[a]), "start": iso_utc(int(tt[a])), "end": iso_utc(int(tt[b - 1])),
                          "seconds": int(b - a)})
         tz = pd.Timedelta(hours=cfg.sheet_offset_h)
@@ -400,8 +403,8 @@ def write_fieldday(day: FieldDay, out_dir: str | Path, *, truth_dir: str | Path 
     out = Path(out_dir)
     tdir = Path(truth_dir) if truth_dir is not None else out
     name = day.config.name
-    targets = [out / f"{d}.nmea" for d in day.drifters] + [out / "deployments.csv",
-                                                            tdir / f"{name}_truth.parquet", tdir / f"{name}_truth.json"]
+    targets = [out / f"{d}.nmea" for d in day.drifters]
+    targets += [out / "deployments.csv", tdir / f"{name}_truth.parquet", tdir / f"{name}_truth.json"]
     for p in targets:
         if p.exists() and not overwrite:
             raise OutputError(f"{p} exists; pass overwrite=True (--overwrite) to replace it")
