@@ -39,9 +39,10 @@ import os
 import sys
 import time
 import traceback
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from driftproc import __version__
 from driftproc.errors import DriftprocError, InputError, OutputError
@@ -427,13 +428,18 @@ def merge_configs(base: dict, local: dict) -> dict:
 
 def _deployment_config(folder: Path, config: dict, config_path) -> tuple[dict, list[str], str | None]:
     """The config for one deployment, the config files it comes from, and its name in messages."""
-    from driftproc.config import load_config
+    from driftproc.config import check_keys, load_config
+    from driftproc.pipeline import RUN_TABLES
 
     paths = [str(config_path)] if config_path else []
     local = folder / LOCAL_CONFIG
     if not local.is_file():
         return config, paths, str(config_path) if config_path else None
-    cfg = merge_configs(config, load_config(local))
+    local_cfg = load_config(local)
+    # a deployment's own config holds run tables only: anything else is a typo (the pipeline then
+    # checks every key of those tables)
+    check_keys(local_cfg, RUN_TABLES, "top level", source=str(local))
+    cfg = merge_configs(config, local_cfg)
     return cfg, [*paths, str(local)], " + ".join([*paths, str(local)])
 
 
@@ -456,10 +462,9 @@ def _plan(root: Path, outroot: Path, config: dict, config_path, overwrite, figur
         raise OutputError(f"{outroot}: cannot create folder: {e.strerror or e}") from None
     specs, done = [], []
     for d in empty:
-        rel = d.relative_to(root).as_posix()
         log.warning("%s: no log files; not a deployment", d)
-        done.append(DeploymentResult(deployment=rel, status="empty", message="no log files in this folder",
-                                     input_dir=str(d)))
+        done.append(DeploymentResult(deployment=d.relative_to(root).as_posix(), status="empty",
+                                     message="no log files in this folder", input_dir=str(d)))
     in_dirs = {d.resolve() for d in deps}
     for d in deps:
         rel = d.relative_to(root)
@@ -467,7 +472,13 @@ def _plan(root: Path, outroot: Path, config: dict, config_path, overwrite, figur
         outd = outroot / rel
         if outd.resolve() in in_dirs or d.resolve().is_relative_to(outd.resolve()):
             raise OutputError(f"{outd}: output folder of {name} is an input folder; choose another -o folder")
-        cfg, cfg_paths, cfg_source = _deployment_config(d, config, config_path)
+        try:
+            cfg, cfg_paths, cfg_source = _deployment_config(d, config, config_path)
+        except DriftprocError as e:  # a bad driftproc.toml fails that deployment only
+            done.append(DeploymentResult(deployment=name, status="failed", stage="config",
+                                         file=str(d / LOCAL_CONFIG), message=str(e), input_dir=str(d),
+                                         output_dir=str(outd)))
+            continue
         opts = _run_options(cfg, figure, local_frame, keep_stages)
         chash = config_hash(cfg, opts)
         if not overwrite:
@@ -561,7 +572,7 @@ def run_batch(
 
     t0 = time.perf_counter()
     root, outroot = Path(root), Path(outroot)
-    config = load_config(config_path) if config_path is not None else {}
+    config = load_config(Path(config_path)) if config_path is not None else {}
     specs, skipped = _plan(root, outroot, config, config_path, overwrite, figure, local_frame, keep_stages)
     results = {r.deployment: r for r in skipped}
     if progress is None:
