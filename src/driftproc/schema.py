@@ -165,7 +165,7 @@ def flag_names(value: int) -> list[str]:
     >>> flag_names(int(Flag.NO_FIX | Flag.HIGH_HDOP))
     ['NO_FIX', 'HIGH_HDOP']
     """
-    return [f.name for f in Flag if value & f]
+    return [str(f.name) for f in Flag if value & f]
 
 
 def flags_from_names(names) -> int:
@@ -176,7 +176,7 @@ def flags_from_names(names) -> int:
             mask |= Flag[str(n).upper()]
         except KeyError:
             raise ValueError(
-                f"unknown QC flag {n!r}; known flags: {', '.join(f.name for f in Flag)}"
+                f"unknown QC flag {n!r}; known flags: {', '.join(str(f.name) for f in Flag)}"
             ) from None
     return int(mask)
 

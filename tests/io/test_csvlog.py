@@ -172,7 +172,8 @@ def test_time_of_day_only(tmp_path):
     np.testing.assert_allclose(r.df.time_of_day_s, [86399.5, 0.5])
     # with the date of the first row, the fall past 00:00 advances the day
     t = read_csv_log(p, date="2024-02-28").df.time
-    assert t.tolist() == [pd.Timestamp("2024-02-28 23:59:59.5", tz="UTC"), pd.Timestamp("2024-02-29 00:00:00.5", tz="UTC")]
+    assert t.tolist() == [pd.Timestamp("2024-02-28 23:59:59.5", tz="UTC"),
+                          pd.Timestamp("2024-02-29 00:00:00.5", tz="UTC")]
     p2 = write(tmp_path, "time,lat,lon\n10:00:00,1,2\n", "b.csv")
     assert read_csv_log(p2, date="2024-01-01").df.time[0] == pd.Timestamp("2024-01-01 10:00", tz="UTC")
 
@@ -264,7 +265,8 @@ def test_times_pandas_cannot_hold_and_mixed_offsets(tmp_path):
             "2024-01-01T10:00:00+05,1,2\n2024-01-01T10:00:00Z,1,2\n")
     r = read_csv_log(write(tmp_path, text))
     assert r.bad_reasons == {"bad_time": 2}
-    assert r.df.time.tolist() == [pd.Timestamp("2024-01-01 05:00", tz="UTC"), pd.Timestamp("2024-01-01 10:00", tz="UTC")]
+    assert r.df.time.tolist() == [pd.Timestamp("2024-01-01 05:00", tz="UTC"),
+                                  pd.Timestamp("2024-01-01 10:00", tz="UTC")]
     d = "date,time,lat,lon\n0001-01-12,10:00:00,1,2\n2024-01-12,10:00:00,1,2\n"
     r = read_csv_log(write(tmp_path, d, "d.csv"))
     assert r.bad_reasons == {"bad_time": 1} and r.df.time[0] == pd.Timestamp("2024-01-12 10:00", tz="UTC")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import re
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 import numpy as np
 import pandas as pd
@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from driftproc.errors import DriftprocError, ParseError
 from driftproc.io.base import ReadResult
 from driftproc.io.gpx import read_gpx
-from driftproc.schema import Flag, FixQuality
+from driftproc.schema import FixQuality, Flag
 
 TRKPT = re.compile(r"<trkpt\b.*?(?:/>|</trkpt>)", re.S)
 
@@ -33,7 +33,7 @@ def iso_utc(s: str) -> pd.Timestamp:
     """ISO 8601 with Python's own parser (3.11 accepts Z and offsets); naive means UTC."""
     d = datetime.fromisoformat(s)
     if d.tzinfo is None:
-        d = d.replace(tzinfo=timezone.utc)
+        d = d.replace(tzinfo=UTC)
     return pd.Timestamp(d).tz_convert("UTC")
 
 
@@ -229,7 +229,7 @@ def test_unknown_encoding_and_entity_bomb_are_parse_errors(tmp_path):
     # found by fuzzing: an XML declaration with an unknown encoding raised LookupError
     with pytest.raises(ParseError, match="enc.gpx"):
         read_gpx(write(tmp_path, '<?xml version="1.0" encoding="UIF-8"?><gpx/>', "enc.gpx"))
-    lol = "".join(f'<!ENTITY l{i} "{"&l%d;" % (i - 1) * 10}">' for i in range(1, 9))
+    lol = "".join(f'<!ENTITY l{i} "{f"&l{i - 1};" * 10}">' for i in range(1, 9))
     bomb = f'<?xml version="1.0"?><!DOCTYPE gpx [<!ENTITY l0 "lol">{lol}]><gpx><trk><name>&l8;</name></trk></gpx>'
     with pytest.raises(ParseError, match="bomb.gpx"):  # expat >= 2.4 refuses the amplification
         read_gpx(write(tmp_path, bomb, "bomb.gpx"))

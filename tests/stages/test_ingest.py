@@ -15,7 +15,7 @@ from driftproc import geo
 from driftproc.errors import ConfigError, InputError
 from driftproc.io.base import make_raw
 from driftproc.schema import Flag
-from driftproc.stages.ingest import IngestConfig, apply_qc, ingest, read_log
+from driftproc.stages.ingest import IngestConfig, apply_qc, ingest
 
 
 def _s(body):

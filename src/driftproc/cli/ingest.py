@@ -85,4 +85,4 @@ def ingest(ctx, inputs, output, format, date, checksum, max_hdop, min_sats, depl
         ctx.exit(1)
 
 
-ingest.config_subtables = INGEST_SUBTABLES
+ingest.config_subtables = INGEST_SUBTABLES  # type: ignore[attr-defined]

@@ -226,7 +226,7 @@ _CTRL_ANY_LINE = re.compile(rf"(?m)^[^\n]*[{_CTRL}][^\n]*(?:\n|$)")
 
 
 def _decode(raw: bytes) -> tuple[str, int]:
-    """Bytes to text: BOM removed (UTF-8/16), bad bytes replaced, control bytes dealt with.
+    r"""Bytes to text: BOM removed (UTF-8/16), bad bytes replaced, control bytes dealt with.
 
     Real loggers write NUL and other control bytes into text logs.  A field
     holding nothing but control bytes (e.g. a NUL in an empty hemisphere
@@ -235,8 +235,8 @@ def _decode(raw: bytes) -> tuple[str, int]:
     anywhere else (inside a number) is dropped and counted.  Returns the text
     and the number of lines dropped.
 
-    >>> _decode(b"t,lat,ns\\n1,31.5,\\x00\\n2,3\\x001.5,S\\n\\x00\\x00\\n")
-    ('t,lat,ns\\n1,31.5,\\n\\n', 1)
+    >>> _decode(b"t,lat,ns\n1,31.5,\x00\n2,3\x001.5,S\n\x00\x00\n")
+    ('t,lat,ns\n1,31.5,\n\n', 1)
     """
     if raw.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):
         text = raw.decode("utf-16", errors="replace")
@@ -512,7 +512,7 @@ def _read_table(text: str, path: str, m: dict) -> tuple[pd.DataFrame, bool, int,
 
 
 def read_csv_log(path, *, mapping: dict | None = None, date: str | None = None) -> ReadResult:
-    """Read a CSV / delimited-text GPS log into a raw table.
+    r"""Read a CSV / delimited-text GPS log into a raw table.
 
     Parameters
     ----------
@@ -549,7 +549,7 @@ def read_csv_log(path, *, mapping: dict | None = None, date: str | None = None) 
     --------
     >>> import tempfile, os
     >>> with tempfile.NamedTemporaryFile("w", suffix=".csv", delete=False) as f:
-    ...     _ = f.write("utc,latitude,longitude,speed_kn\\n2024-03-01T10:00:00Z,-31.95,115.75,2.0\\n")
+    ...     _ = f.write("utc,latitude,longitude,speed_kn\n2024-03-01T10:00:00Z,-31.95,115.75,2.0\n")
     >>> r = read_csv_log(f.name)
     >>> round(float(r.df.sog.iloc[0]), 4)  # knots, from the column name, to m/s
     1.0289
@@ -597,7 +597,7 @@ def read_csv_log(path, *, mapping: dict | None = None, date: str | None = None) 
         "bad_number": np.zeros(n, bool),
         "bad_hemisphere": np.zeros(n, bool),
     }
-    out: dict[str, object] = {}
+    out: dict[str, np.ndarray] = {}
     flag = np.zeros(n, np.uint32)
 
     # -- numbers -----------------------------------------------------------------

@@ -152,7 +152,7 @@ def _looks_delimited(text: str) -> bool:
 
 
 def sniff_bytes(buf: bytes, name: str = "<bytes>") -> str:
-    """Format of a log from its first bytes; see the module docstring for the rules.
+    r"""Format of a log from its first bytes; see the module docstring for the rules.
 
     Parameters
     ----------
@@ -173,9 +173,9 @@ def sniff_bytes(buf: bytes, name: str = "<bytes>") -> str:
 
     Examples
     --------
-    >>> sniff_bytes(b"$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*47\\r\\n")
+    >>> sniff_bytes(b"$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*47\r\n")
     'nmea'
-    >>> sniff_bytes(b"time,lat,lon\\n2020-01-01T00:00:00Z,1.0,2.0\\n")
+    >>> sniff_bytes(b"time,lat,lon\n2020-01-01T00:00:00Z,1.0,2.0\n")
     'csv'
     """
     if not buf:

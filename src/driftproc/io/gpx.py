@@ -48,7 +48,7 @@ import pandas as pd
 
 from driftproc.errors import InputError, ParseError
 from driftproc.io.base import ReadResult, make_raw
-from driftproc.schema import Flag, FixQuality
+from driftproc.schema import FixQuality, Flag
 
 __all__ = ["read_gpx", "GPX_FIX_CODES"]
 

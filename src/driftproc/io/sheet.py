@@ -68,7 +68,7 @@ def _zone(tz, path: str):
 
 
 def read_sheet(path, *, timezone=None) -> pd.DataFrame:
-    """Read a deployment sheet.
+    r"""Read a deployment sheet.
 
     Parameters
     ----------
@@ -93,7 +93,7 @@ def read_sheet(path, *, timezone=None) -> pd.DataFrame:
     --------
     >>> import tempfile, os
     >>> with tempfile.NamedTemporaryFile("w", suffix=".csv", delete=False) as f:
-    ...     _ = f.write("drifter,deployed,recovered\\nD01,2024-03-01 08:47,2024-03-01 09:11\\n")
+    ...     _ = f.write("drifter,deployed,recovered\nD01,2024-03-01 08:47,2024-03-01 09:11\n")
     >>> s = read_sheet(f.name, timezone="+08:00")
     >>> s["deployed"].iloc[0].isoformat()
     '2024-03-01T00:47:00+00:00'

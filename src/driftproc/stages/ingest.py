@@ -289,14 +289,9 @@ def expand_inputs(paths) -> list[Path]:
 
 
 def _detect(path: Path) -> str:
-    try:
-        from driftproc.io.detect import detect_format
-    except ImportError:  # pragma: no cover - detect is part of the package
-        detect_format = None
-    if detect_format is not None:
-        return detect_format(path)
-    ext = path.suffix.lower()
-    return {".gpx": "gpx", ".ubx": "ubx", ".csv": "csv"}.get(ext, "nmea")
+    from driftproc.io.detect import detect_format
+
+    return detect_format(path)
 
 
 def read_file(path: str | os.PathLike, cfg: IngestConfig) -> ReadResult:
@@ -421,7 +416,8 @@ def _is_sorted(df: pd.DataFrame) -> bool:
         return False
     t = df["time"]
     isna = t.isna().to_numpy()
-    tv = np.where(isna, np.iinfo(np.int64).max, t.to_numpy(dtype="datetime64[ns]", na_value=np.datetime64("NaT")).view(np.int64))
+    t64 = t.to_numpy(dtype="datetime64[ns]", na_value=np.datetime64("NaT")).view(np.int64)
+    tv = np.where(isna, np.iinfo(np.int64).max, t64)
     same = np.diff(codes) == 0
     return not np.any(same & (np.diff(tv) < 0))
 
@@ -460,7 +456,7 @@ def _drifter_summary(g: pd.DataFrame, reject_mask: int = -1) -> dict:
             continue  # advisory flags on rejected fixes are not why they were rejected
         c = int(np.count_nonzero(fl & np.uint32(f)))
         if c:
-            reasons[f.name] = c
+            reasons[str(f.name)] = c
     out["rejected_by_reason"] = reasons
     adv = {}
     fl_all = g["flag"].to_numpy(np.uint32)
@@ -747,14 +743,14 @@ def ingest(
                         "ingest far-apart logs separately or set [ingest] epsg",
                         ", ".join(map(str, names[:5])) + (" ..." if len(names) > 5 else ""), epsg)
     if epsg is not None:
-        e, n = geo.project(lat, lon, epsg)
+        east, north = geo.project(lat, lon, epsg)
     else:
-        e = n = np.full(len(df), np.nan)
-    df["easting"] = e
-    df["northing"] = n
+        east = north = np.full(len(df), np.nan)
+    df["easting"] = east
+    df["northing"] = north
     frame = dict(cfg.frame) if cfg.frame else None
     if frame and epsg is not None:
-        x, y = _frame_xy(e, n, frame, epsg)
+        x, y = _frame_xy(east, north, frame, epsg)
         df["x"] = x
         df["y"] = y
         oe, on = geo.project([frame["origin_lat"]], [frame["origin_lon"]], epsg)
@@ -817,7 +813,8 @@ def format_report(res: IngestResult) -> str:
         lines.append(f"ERROR: {msg}" if msg.startswith(str(path)) else f"{path}: ERROR: {msg}")
     if res.crs_epsg:
         lines.append(f"CRS: EPSG:{res.crs_epsg}")
-    hdr = f"{'drifter':<14}{'fixes':>8}{'kept':>8}{'rej':>7}{'rate_Hz':>9}  {'span (UTC)':<40}{'gaps':>5}{'max_gap_s':>10}  rejected by reason"
+    hdr = (f"{'drifter':<14}{'fixes':>8}{'kept':>8}{'rej':>7}{'rate_Hz':>9}  {'span (UTC)':<40}{'gaps':>5}"
+           f"{'max_gap_s':>10}  rejected by reason")
     lines.append(hdr)
     for s in res.drifters:
         span = ""

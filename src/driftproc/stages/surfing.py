@@ -115,9 +115,10 @@ def surf_threshold_ms(
     """
     if (depth_m is None) != (wave_height_m is None):
         raise ValueError("give both depth_m and wave_height_m for a bore-speed threshold, or neither")
-    if depth_m is not None:
+    if depth_m is not None and wave_height_m is not None:
         if not (depth_m >= 0 and wave_height_m >= 0 and depth_m + wave_height_m > 0):
-            raise ValueError(f"depth_m and wave_height_m must be non-negative metres, got {depth_m!r}, {wave_height_m!r}")
+            raise ValueError(f"depth_m and wave_height_m must be non-negative metres, got {depth_m!r}, "
+                             f"{wave_height_m!r}")
         if not bore_fraction > 0:
             raise ValueError(f"bore_fraction must be positive, got {bore_fraction!r}")
         return float(bore_fraction * np.sqrt(G * (depth_m + wave_height_m)))
@@ -304,7 +305,8 @@ def reject_surfing(
     thr = surf_threshold_ms(
         speed_threshold_ms=speed_threshold_ms, depth_m=depth_m, wave_height_m=wave_height_m, bore_fraction=bore_fraction
     )
-    for name, v in (("window_s", window_s), ("min_duration_s", min_duration_s), ("margin_s", margin_s), ("max_gap_s", max_gap_s)):
+    for name, v in (("window_s", window_s), ("min_duration_s", min_duration_s), ("margin_s", margin_s),
+                    ("max_gap_s", max_gap_s)):
         if not (v is not None and np.isfinite(v) and v >= 0):
             raise ValueError(f"{name} must be a non-negative number of seconds, got {v!r}")
     if not (max_speed_m_s is not None and np.isfinite(max_speed_m_s) and max_speed_m_s > thr):
@@ -330,7 +332,7 @@ def reject_surfing(
     n = len(df)
     surf = np.zeros(n, bool)
     speed_all = np.full(n, np.nan)
-    R = frame_rotation(shore_normal_deg) if onshore else None
+    R = frame_rotation(float(shore_normal_deg)) if onshore and shore_normal_deg is not None else None
     for a, b in zip(starts, stops):  # per segment; vectorised inside
         if b - a < 2:
             continue
@@ -338,7 +340,7 @@ def reject_surfing(
         dt = detect_interval_s(tt)
         h = max(int(round(window_s / (2.0 * dt))), 1)
         vel = window_velocity(np.column_stack([e[a:b], n_[a:b]]), tt, half_width=h)
-        sp = vel @ R[0] if onshore else np.hypot(vel[:, 0], vel[:, 1])
+        sp = vel @ R[0] if R is not None else np.hypot(vel[:, 0], vel[:, 1])
         speed_all[a:b] = sp
         surf[a:b] = surf_mask(
             sp,

@@ -358,10 +358,10 @@ def simulate_fieldday(config: FieldDayConfig | None = None, *, seed: int = 0) ->
         segs = []
         kinds_run = np.r_[True, kind[1:] != kind[:-1]]
         seg_a = np.flatnonzero(kinds_run)
-        seg_b = np.r_[seg_a[1:], n]
-        for a, b in zip(seg_a, seg_b):
-            segs.append({"kind": str(kind[a]), "start": iso_utc(int(tt[a])), "end": iso_utc(int(tt[b - 1])),
-                         "seconds": int(b - a)})
+        seg_b = np.r_[seg_a[1:], x.size]
+        for sa, sb in zip(seg_a, seg_b):
+            segs.append({"kind": str(kind[sa]), "start": iso_utc(int(tt[sa])), "end": iso_utc(int(tt[sb - 1])),
+                         "seconds": int(sb - sa)})
         tz = pd.Timedelta(hours=cfg.sheet_offset_h)
         off = f"{'+' if cfg.sheet_offset_h >= 0 else '-'}{int(abs(cfg.sheet_offset_h)):02d}:" \
               f"{int(round(abs(cfg.sheet_offset_h) % 1 * 60)):02d}"
