@@ -73,3 +73,17 @@ def test_property_a_noisy_drift_has_no_spike(seed, u, n):
     t, e, nn = _drift(n, seed=seed, u=u, noise=1.5)
     sp, _ = spike_mask(t, e, nn, SpikeParams())
     assert not sp.any()
+
+
+def test_the_local_median_near_candidates_equals_the_full_one():
+    """The fast path (grid only around the tested fixes) gives the same medians as the full grid."""
+    from driftproc.stages.spikes import _median_near
+
+    rng = np.random.default_rng(7)
+    t = np.cumsum(rng.choice([1.0, 1.0, 1.0, 3.0, 12.0], 3000))
+    x = np.cumsum(rng.normal(0, 1, t.size))
+    y = np.cumsum(rng.normal(0, 1, t.size))
+    idx = np.unique(np.r_[0, 1, 5, rng.choice(t.size, 200), t.size - 2, t.size - 1])
+    mx, my = _median_near(t, (x, y), 31.0, idx)
+    np.testing.assert_array_equal(mx, running_median_time(t, x, 31.0, at=idx))
+    np.testing.assert_array_equal(my, running_median_time(t, y, 31.0, at=idx))

@@ -106,6 +106,45 @@ def running_median_time(t_s: np.ndarray, x: np.ndarray, window_s: float, at=None
     return median_at(grid, max(int(round(window_s / dt)), 1) | 1, slot[idx])
 
 
+def _median_near(t: np.ndarray, xs: tuple[np.ndarray, ...], window_s: float, idx: np.ndarray):
+    """:func:`running_median_time` of each of ``xs`` at the fixes ``idx`` only (a few of many).
+
+    The grid is built only over the slots the windows of ``idx`` cover (their
+    union, each window widened by half a window so no window crosses the edge
+    of a piece), which makes the cost proportional to ``len(idx)``, not to the
+    record.  Same values as :func:`running_median_time`.
+    """
+    from driftproc.stages.window import median_at
+
+    dt = float(np.median(np.diff(t)))
+    slot = np.rint((t - t[0]) / dt).astype(np.int64)
+    n_slots = int(slot[-1]) + 1
+    k = max(int(round(window_s / dt)), 1) | 1
+    h = k // 2
+    if n_slots > 4 * t.size or k >= n_slots:
+        return tuple(running_median_time(t, x, window_s, at=idx) for x in xs)
+    c = slot[idx]
+    lo = np.maximum(c - 2 * h, 0)
+    hi = np.minimum(c + 2 * h, n_slots - 1)
+    # union of the sorted intervals [lo, hi]: a new piece starts where lo passes every earlier hi
+    prev_hi = np.maximum.accumulate(np.r_[-2, hi[:-1]])
+    start = lo > prev_hi + 1
+    piece = np.cumsum(start) - 1
+    p_lo = lo[start]
+    p_hi = np.maximum.reduceat(hi, np.flatnonzero(start))
+    lengths = p_hi - p_lo + 1
+    offs = np.r_[0, np.cumsum(lengths)[:-1]]
+    slots = np.repeat(p_lo - offs, lengths) + np.arange(int(lengths.sum()))
+    pos = offs[piece] + (c - p_lo[piece])
+    out = []
+    for x in xs:  # easting, northing
+        vals = np.interp(slots.astype(float), slot.astype(float), np.asarray(x, float))
+        # a window never reaches across a piece's edge (2 h of margin inside it) except at the
+        # record's own ends, where median_at shrinks it as running_median_time does
+        out.append(median_at(vals, k, pos))
+    return tuple(out)
+
+
 def spike_mask(t_s, e, n, params: SpikeParams | None = None):
     """Spikes among the fixes of one drifter (in-water fixes, in time order).
 
@@ -146,7 +185,8 @@ def spike_mask(t_s, e, n, params: SpikeParams | None = None):
         return spike, []
     # candidates: fixes within half a window of a step longer than spike_distance_m (a spike
     # must leave its neighbours); only they are tested against the running median
-    big = np.hypot(np.diff(e), np.diff(n)) > p.spike_distance_m
+    dx, dy = np.diff(e), np.diff(n)
+    big = dx * dx + dy * dy > p.spike_distance_m**2  # squared: np.hypot is 10x slower on 1e6 steps
     jump_at = np.flatnonzero(big)
     dist = np.zeros(m)
     if jump_at.size:
@@ -157,8 +197,7 @@ def spike_mask(t_s, e, n, params: SpikeParams | None = None):
         np.add.at(d, lo, 1)
         np.add.at(d, hi, -1)
         cand = np.flatnonzero(np.cumsum(d[:-1]) > 0)
-        me = running_median_time(t, e, p.spike_window_s, at=cand)
-        mn = running_median_time(t, n, p.spike_window_s, at=cand)
+        me, mn = _median_near(t, (e, n), p.spike_window_s, cand)
         dist[cand] = np.hypot(e[cand] - me, n[cand] - mn)
     spike = dist > p.spike_distance_m
     events = []
@@ -169,10 +208,11 @@ def spike_mask(t_s, e, n, params: SpikeParams | None = None):
     # pass 2: jumps between consecutive remaining fixes
     ok = np.flatnonzero(~spike)
     if ok.size >= 2:
-        step = np.hypot(np.diff(e[ok]), np.diff(n[ok]))
+        sx, sy = np.diff(e[ok]), np.diff(n[ok])
+        step2 = sx * sx + sy * sy
         dt = np.diff(t[ok])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            fast = (step > p.spike_distance_m) & (step / dt > p.spike_speed_m_s)
+        fast = (step2 > p.spike_distance_m**2) & (step2 > (p.spike_speed_m_s * dt) ** 2)
+        step = np.sqrt(step2)
         jumps = np.flatnonzero(fast)  # jump between ok[j] and ok[j+1]
         if jumps.size:
             breaks = np.flatnonzero(dt > p.gap_s)  # gap between ok[j] and ok[j+1]

@@ -125,7 +125,8 @@ def _net_speed(t, e, n, half):
     lo, hi = _bounds(t, half)
     span = t[hi] - t[lo]
     with np.errstate(invalid="ignore", divide="ignore"):
-        v = np.hypot(e[hi] - e[lo], n[hi] - n[lo]) / span
+        de, dn = e[hi] - e[lo], n[hi] - n[lo]
+        v = np.sqrt(de * de + dn * dn) / span
     return np.where(span >= half, v, np.nan), lo, hi
 
 
