@@ -25,10 +25,14 @@ COMMANDS = {
     "run": "driftproc.cli.run:run",
     "export": "driftproc.cli.export:export",
     "noise": "driftproc.cli.noise:noise",
+    "waves": "driftproc.cli.waves:waves",
     "validate": "driftproc.cli.validate:validate",
     "simulate": "driftproc.cli.simulate:simulate",
     "batch": "driftproc.cli.batch:batch",
     "synth": "driftproc.cli.synth:synth",
+    "grid": "driftproc.cli.analysis:grid",
+    "dispersion": "driftproc.cli.analysis:dispersion",
+    "exits": "driftproc.cli.analysis:exits",
 }
 
 HELP = {
@@ -40,10 +44,14 @@ HELP = {
     "run": "The whole chain, ingest to velocity, with summary and figure.",
     "export": "Export a stage file to CSV, CF NetCDF or GeoJSON.",
     "noise": "GPS error analysis of stationary tests (paper section 4).",
+    "waves": "Wave height, period and direction from drifter Doppler velocities.",
     "validate": "Drifter-ADCP validation (paper section 5, Table 2).",
     "simulate": "Drifter-response simulator (paper section 3).",
     "batch": "Every deployment folder through the chain, on Dask.",
     "synth": "Generate synthetic drifter logs (sample data, benchmarks).",
+    "grid": "Binned Eulerian mean velocity (CF NetCDF, JSON, figure).",
+    "dispersion": "Absolute and pair dispersion, K, T_L, FSLE, GPS-noise floor.",
+    "exits": "Surfzone exits: events, exit rate per hour, retention curve.",
 }
 
 
@@ -103,8 +111,10 @@ def add_verbosity_options(cmd: click.Command) -> click.Command:
     for name, opts, text in (("verbose", ["-v", "--verbose"], "More log output on stderr (repeatable)."),
                              ("quiet", ["-q", "--quiet"], "Less log output on stderr (repeatable).")):
         if not flags & set(opts):
-            cmd.params.append(click.Option(opts, name, count=True, expose_value=False,
-                                           callback=_verbosity_callback, help=text))
+            opt = click.Option(opts, name, count=True, expose_value=False, callback=_verbosity_callback,
+                               help=text)
+            opt.show_default = False  # a counter has no default worth showing ("[default: (verbose)]")
+            cmd.params.append(opt)
     if isinstance(cmd, click.Group):
         for sub in cmd.commands.values():
             add_verbosity_options(sub)

@@ -16,6 +16,8 @@ log = logging.getLogger(__name__)
 
 #: files written into OUTDIR
 OUTPUT_FILES = ("noise.json", "fig8_scatter.png", "fig9_spectra.png")
+#: written too when the stationary log carries Doppler velocity fields
+DOPPLER_FIGURE = "doppler_spectra.png"
 
 
 def _fraction(ctx, param, value):
@@ -77,7 +79,8 @@ def format_report(rep: dict) -> str:
     lines += [
         f"  cutoff             {_fmt(rep['cutoff_hz'], '.4g')} Hz ({rep['cutoff_source']})",
         f"  velocity error     E {ve['easting']:.4f} m/s, N {ve['northing']:.4f} m/s after a "
-        f"zero-phase order-{rep['filter']['order']} Butterworth at {_fmt(rep['filter']['cutoff_hz'], '.4g')} Hz "
+        f"zero-phase order-{rep['filter']['order']} Butterworth at "
+        f"{_fmt(rep['filter']['cutoff_hz'], '.4g')} Hz "
         f"(unfiltered E {vv['easting']:.4f}, N {vv['northing']:.4f} m/s)",
     ]
     al = rep["allan"]
@@ -88,6 +91,28 @@ def format_report(rep: dict) -> str:
         lines.append(f"  Allan deviation    at tau = {al['tau_s'][0]:g} s: E {al['adev_easting_m'][0]:.3f}, "
                      f"N {al['adev_northing_m'][0]:.3f} m; minimum at tau = {al['tau_s'][i]:g} s: "
                      f"E {al['adev_easting_m'][i]:.3f}, N {al['adev_northing_m'][i]:.3f} m")
+    dp = rep.get("doppler")
+    if dp:
+        unf = dp["velocity_error_std_unfiltered_m_s"]
+        du, pu = unf["doppler"], unf["positions"]
+        fx = dp.get("crossover_hz")
+        lines += [
+            f"  Doppler velocity   {dp['n_samples']} samples; bias E {dp['mean_east_m_s']:+.3f}, "
+            f"N {dp['mean_north_m_s']:+.3f} m/s; std E {dp['std_east_m_s']:.3f}, "
+            f"N {dp['std_north_m_s']:.3f} m/s; "
+            f"rms speed {dp['rms_speed_m_s']:.3f} m/s",
+            f"  velocity error     unfiltered: Doppler E {du['east']:.3f}, N {du['north']:.3f} m/s "
+            "(measured); "
+            f"positions E {pu['east']:.3f}, N {pu['north']:.3f} m/s (predicted from the position error)",
+            "  crossover          " + (f"{fx:.3g} Hz (Doppler error below the positions' above it; "
+                                      "`velocity --source fused --crossover-hz`)" if fx else
+                                      f"below {dp['crossover_below_hz']:.3g} Hz (Doppler error the smaller "
+                                      "at every resolved frequency)"
+                                      if dp.get("crossover_below_hz") else "n/a"),
+        ]
+        if dp.get("cutoff_doppler_hz") is not None:
+            lines.append(f"  Doppler cutoff     {dp['cutoff_doppler_hz']:.4g} Hz (deployment velocity SNR "
+                         f"{rep['threshold']:g}); positions {_fmt(rep['cutoff_hz'], '.4g')} Hz")
     if rep["warnings"]:
         lines.append(f"  warnings           {len(rep['warnings'])}: "
                      + ", ".join(dict.fromkeys(w["code"] for w in rep["warnings"])))
@@ -99,7 +124,8 @@ def format_report(rep: dict) -> str:
 @click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
               help="Output folder for noise.json, fig8_scatter.png and fig9_spectra.png.")
 @click.option("--deployment", type=click.Path(exists=True, dir_okay=False), default=None,
-              help="Ingest or gaps stage file of a deployment: its displacement spectrum gives the SNR and cutoff.")
+              help="Ingest or gaps stage file of a deployment: its displacement spectrum gives the SNR "
+                   "and cutoff.")
 @click.option("--threshold", type=float, default=1.0, show_default=True, callback=positive,
               help="Velocity SNR below which a frequency is not resolved.")
 @click.option("--segment-s", type=float, default=256.0, show_default=True, callback=positive,
@@ -123,7 +149,8 @@ def format_report(rep: dict) -> str:
 @click.option("--fallback-cutoff-hz", type=float, default=0.05, show_default=True, callback=positive,
               help="Cutoff reported without --deployment (Hz).")
 @click.option("--acceleration-stencil", type=click.Choice(["paper", "three_point"]), default="paper",
-              show_default=True, help="FDE coefficient for the acceleration SNR: eq. 44 or the eq. 42 stencil.")
+              show_default=True,
+              help="FDE coefficient for the acceleration SNR: eq. 44 or the eq. 42 stencil.")
 @click.option("--cutoff-axis", type=click.Choice(["min", "easting", "northing"]), default="min",
               show_default=True, help="Axis whose SNR cutoff is cutoff_hz (min: the lower of the two).")
 @click.option("--format", "fmt", type=click.Choice(["auto", "nmea", "csv", "gpx", "ubx"]), default="auto",
@@ -150,7 +177,7 @@ def noise(ctx, stationary_logs, output, deployment, threshold, segment_s, confid
 
     from driftproc.analysis.noise import NoiseParams, analyse_stationary
     from driftproc.io.stagefile import atomic_write, check_output_path, provenance_record, read_stage
-    from driftproc.plots.noise import plot_scatter, plot_spectra
+    from driftproc.plots.noise import plot_doppler, plot_scatter, plot_spectra
 
     params = NoiseParams(
         threshold=threshold, segment_s=segment_s, confidence=confidence, max_fill_s=max_fill_s,
@@ -192,12 +219,17 @@ def noise(ctx, stationary_logs, output, deployment, threshold, segment_s, confid
         dep, _ = read_stage(deployment, requires="ingest", before="surfing")
 
     rep = analyse_stationary(track, deployment=dep, params=params)
+    doppler_png = outdir / DOPPLER_FIGURE
+    if rep.get("doppler") and outdir.exists():
+        check_output_path(doppler_png, overwrite, list(stationary_logs))
     for w in rep["warnings"]:
         log.warning("%s", w["message"])
 
     outdir.mkdir(parents=True, exist_ok=True)
     plot_scatter(rep, targets[1])
     plot_spectra(rep, targets[2])
+    if rep.get("doppler"):
+        plot_doppler(rep, doppler_png)
     rec = provenance_record(
         "noise", params.to_dict(), inputs=list(stationary_logs) + ([deployment] if deployment else []),
         summary={"n_fixes": rep["n_fixes"], "cutoff_hz": rep["cutoff_hz"]},
@@ -205,16 +237,18 @@ def noise(ctx, stationary_logs, output, deployment, threshold, segment_s, confid
     out = {k: v for k, v in rep.items() if not k.startswith("_")}
     out = {
         "report": "driftproc noise",
-        "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "created": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "stationary_logs": [str(p) for p in stationary_logs],
         "deployment_file": str(deployment) if deployment else None,
         "crs_epsg": sorted(e for e in epsgs if e is not None),
         **out,
         "provenance": rec,
-        "figures": {"fig8": OUTPUT_FILES[1], "fig9": OUTPUT_FILES[2]},
+        "figures": {"fig8": OUTPUT_FILES[1], "fig9": OUTPUT_FILES[2],
+                    **({"doppler": DOPPLER_FIGURE} if rep.get("doppler") else {})},
     }
     text = json.dumps(jsonable(out), indent=1, allow_nan=False)
     atomic_write(targets[0], lambda f: f.write(text + "\n"), mode="w")
     _umask_permissions(targets)
     click.echo(format_report(rep))
-    click.echo(f"wrote {targets[0]}, {targets[1].name}, {targets[2].name}")
+    click.echo(f"wrote {targets[0]}, {targets[1].name}, {targets[2].name}"
+               + (f", {DOPPLER_FIGURE}" if rep.get("doppler") else ""))
