@@ -8,6 +8,7 @@ versions.
 from __future__ import annotations
 
 import hashlib
+import json
 from pathlib import Path
 
 import numpy as np
@@ -112,7 +113,9 @@ def _fieldday_lines(m: dict) -> str:
            "relaunch), walked back. Position spikes of tens of metres to kilometres are written as ordinary",
            "valid fixes. `deployments.csv` is the team's sheet: local time (+08:00), to the minute.",
            "Process it with and without the sheet:", "",
-           "```", "driftproc run sample_data/fieldday/D01.nmea -o out_sheet --deployments sample_data/fieldday/deployments.csv",
+           "```",
+           "driftproc run sample_data/fieldday/D01.nmea -o out_sheet \\",
+           "    --deployments sample_data/fieldday/deployments.csv",
            "driftproc run sample_data/fieldday/D01.nmea -o out_auto          # automatic in-water windows", "```", ""]
     for did, d in m["drifters"].items():
         out.append(f"* `{did}.nmea`: {d['power_on']} to {d['off']}, {d['seconds']} s, of which {d['water_seconds']} s "
