@@ -57,6 +57,10 @@ demo: $(VENV)/.installed
 	$(DP) noise sample_data/stationary/stationary.nmea -o $(OUT)/noise --overwrite \
 	    --deployment $(OUT)/citybeach/gaps.parquet
 	$(DP) export $(OUT)/citybeach/velocity.parquet -o $(OUT)/citybeach/velocity.nc --overwrite
+	@echo "--- a real field day (car, car park, walk, two drifts, walk back): windows from the sheet, then found alone"
+	$(DP) run sample_data/fieldday/D01.nmea -o $(OUT)/fieldday_sheet --overwrite \
+	    --deployments sample_data/fieldday/deployments.csv
+	$(DP) run sample_data/fieldday/D01.nmea -o $(OUT)/fieldday_auto --overwrite
 	$(DP) simulate run --height 1.0 --period 10 --roller 4 --parachutes 2 --current -0.5 \
 	    -o $(OUT)/sim_run.parquet --overwrite
 	@echo

@@ -412,6 +412,8 @@ def process_deployment(spec: dict) -> DeploymentResult:
 # ----------------------------------------------------------------------------- the batch
 #: a deployment folder's own config, laid over the batch config for that deployment
 LOCAL_CONFIG = "driftproc.toml"
+#: a deployment folder's deployment sheet (drifter,deployed,recovered), used unless the config names one
+SHEET = "deployments.csv"
 
 
 def merge_configs(base: dict, local: dict) -> dict:
@@ -432,15 +434,26 @@ def _deployment_config(folder: Path, config: dict, config_path) -> tuple[dict, l
     from driftproc.pipeline import RUN_TABLES
 
     paths = [str(config_path)] if config_path else []
+    cfg, source = config, str(config_path) if config_path else None
     local = folder / LOCAL_CONFIG
-    if not local.is_file():
-        return config, paths, str(config_path) if config_path else None
-    local_cfg = load_config(local)
-    # a deployment's own config holds run tables only: anything else is a typo (the pipeline then
-    # checks every key of those tables)
-    check_keys(local_cfg, RUN_TABLES, "top level", source=str(local))
-    cfg = merge_configs(config, local_cfg)
-    return cfg, [*paths, str(local)], " + ".join([*paths, str(local)])
+    if local.is_file():
+        local_cfg = load_config(local)
+        # a deployment's own config holds run tables only: anything else is a typo (the pipeline then
+        # checks every key of those tables)
+        check_keys(local_cfg, RUN_TABLES, "top level", source=str(local))
+        cfg = merge_configs(config, local_cfg)
+        paths.append(str(local))
+        source = " + ".join(paths)
+    # the deployment sheet beside the logs, unless the config names one
+    ingest = cfg.get("ingest", {}) if isinstance(cfg.get("ingest", {}), dict) else {}
+    sheet = folder / SHEET
+    if ingest.get("deployments"):
+        sheet = Path(ingest["deployments"])
+    elif sheet.is_file():
+        cfg = merge_configs(cfg, {"ingest": {"deployments": str(sheet)}})
+    if sheet.is_file():
+        paths.append(str(sheet))  # a changed sheet reprocesses the deployment
+    return cfg, paths, source
 
 
 def _plan(root: Path, outroot: Path, config: dict, config_path, overwrite, figure, local_frame,
@@ -529,6 +542,8 @@ def run_batch(
     figure: bool | None = None,
     local_frame: bool | None = None,
     keep_stages: bool | None = None,
+    deployments: str | os.PathLike | None = None,
+    window: str | None = None,
     progress: bool | None = None,
     timeout_s: float = 30.0,
 ) -> BatchReport:
@@ -559,6 +574,12 @@ def run_batch(
     figure, local_frame, keep_stages : bool, optional
         As ``driftproc run --figure/--local/--keep-stages`` (default: the
         ``[run]`` table, else figure and local frame on, stages not kept).
+    deployments : path, optional
+        A deployment sheet for every deployment (``[ingest] deployments``);
+        without it, a ``deployments.csv`` inside a deployment folder is used
+        for that deployment.
+    window : {"auto", "none"}, optional
+        ``[ingest] window``: in-water detection for drifters without a sheet row.
     progress : bool, optional
         tqdm bar on stderr (default: when stderr is a terminal).
     timeout_s : float
@@ -573,6 +594,10 @@ def run_batch(
     t0 = time.perf_counter()
     root, outroot = Path(root), Path(outroot)
     config = load_config(Path(config_path)) if config_path is not None else {}
+    given = {k: v for k, v in (("deployments", str(deployments) if deployments else None),
+                               ("window", window)) if v is not None}
+    if given:
+        config = merge_configs(config, {"ingest": given})
     specs, skipped = _plan(root, outroot, config, config_path, overwrite, figure, local_frame, keep_stages)
     results = {r.deployment: r for r in skipped}
     if progress is None:

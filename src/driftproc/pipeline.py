@@ -310,6 +310,11 @@ def run_deployment(
     ingest = stage_spec("ingest")
     try:
         res = ingest.load()(paths, config=tables["ingest"])
+    except ConfigError as e:  # a bad deployment sheet or ingest setting: a usage error
+        _abandon(marker)
+        sheet = tables["ingest"].deployments
+        raise RunFailed(str(e), "sheet" if sheet and str(sheet) in str(e) else "config",
+                        str(sheet) if sheet else None) from None
     except (DriftprocError, ValueError) as e:
         _abandon(marker)
         raise RunFailed(str(e), "ingest", ", ".join(paths)) from None
@@ -417,8 +422,15 @@ def _summary(inputs, out: Path, res, reports: dict, frames: dict, meta, keep_sta
         "crs_epsg": res.meta.crs_epsg,
         "frame": res.meta.frame,
         "unreadable": [{"file": f, "error": m} for f, m in res.errors],
+        # the in-water windows used (a deployment sheet's, or detected), every cut and every spike
+        "windows_mode": (res.meta.extra.get("windows") or {}).get("mode"),
+        "deployment_sheet": (res.meta.extra.get("windows") or {}).get("sheet"),
+        "windows": list(res.windows),
+        "cuts": list(res.cuts),
+        "spikes": list(res.spikes),
         "drifters": drifter_summary(res.track, reports["gaps"], reports["surfing"], frames["velocity"]),
         "surfing_events": reports["surfing"].get("events", []),
+        "not_surfing": reports["surfing"].get("not_surfing", []),
         "stage_files": [s.file for s in STAGES] if keep_stages else [STAGES[-1].file],
         "parameters": {r["stage"]: r["parameters"] for r in meta.history},
     }

@@ -224,3 +224,71 @@ def test_default_config_tables_of_the_analysis_commands_are_their_defaults(comma
         if isinstance(d, (list, tuple)):
             d = list(d)
         assert v == d or (isinstance(d, float) and v == pytest.approx(d)), (command, k, v, d)
+
+
+# ----------------------------------------------------------------------------- field days (deployment windows)
+def test_run_with_a_sheet_leaves_no_velocity_outside_its_windows(sample_data, tmp_path):
+    import pandas as pd
+
+    log = sample_data / "fieldday" / "D01.nmea"
+    sheet = sample_data / "fieldday" / "deployments.csv"
+    out = tmp_path / "sheet"
+    r = CliRunner().invoke(cli, ["run", str(log), "-o", str(out), "--deployments", str(sheet), "--no-figure"])
+    assert r.exit_code == 0, r.output
+    assert "in-water windows (sheet" in r.output and "outside_sheet" in r.output
+    s = json.loads((out / "summary.json").read_text())
+    assert s["windows_mode"] and s["deployment_sheet"] == str(sheet)
+    wins = [(pd.Timestamp(w["start"]), pd.Timestamp(w["end"])) for w in s["windows"]]
+    assert len(wins) == 2  # the drift and the relaunch
+    v, _ = read_stage(out / "velocity.parquet")
+    t = v.loc[v["u"].notna(), "time"]
+    inside = pd.Series(False, index=t.index)
+    for a, b in wins:
+        inside |= (t >= a) & (t <= b)
+    assert inside.all()
+    assert s["spikes"] and all(sp["kind"] in ("spike", "jump") or sp["fixes"] >= 1 for sp in s["spikes"])
+    assert all(e["max_speed_ms"] is None or e["max_speed_ms"] <= 7.0 for e in s["surfing_events"])
+
+
+def test_run_finds_the_drift_without_a_sheet(sample_data, tmp_path):
+    out = tmp_path / "auto"
+    r = CliRunner().invoke(cli, ["run", str(sample_data / "fieldday" / "D01.nmea"), "-o", str(out), "--no-figure"])
+    assert r.exit_code == 0, r.output
+    s = json.loads((out / "summary.json").read_text())
+    assert s["windows_mode"] == "auto" and len(s["windows"]) == 2
+    kinds = {c["kind"] for c in s["cuts"]}
+    assert {"vehicle", "walking", "stationary"} <= kinds
+    none = CliRunner().invoke(cli, ["run", str(sample_data / "fieldday" / "D01.nmea"), "-o", str(tmp_path / "n"),
+                                    "--no-figure", "--window", "none"])
+    assert none.exit_code == 0, none.output
+    assert json.loads((tmp_path / "n" / "summary.json").read_text())["cuts"] == []
+
+
+@pytest.mark.parametrize("text, why", [
+    ("drifter,deployed\nD01,2024-03-01T00:21\n", "recovered"),
+    ("drifter,deployed,recovered\nD01,yesterday,2024-03-01T00:26\n", "yesterday"),
+    ("drifter,deployed,recovered\nD01,2024-03-01T00:26,2024-03-01T00:21\n", "is not after deployed"),
+])
+def test_a_bad_sheet_is_one_line_exit_2_nothing_written(sample_data, tmp_path, text, why):
+    sheet = tmp_path / "sheet.csv"
+    sheet.write_text(text)
+    out = tmp_path / "o"
+    r = CliRunner().invoke(cli, ["run", str(sample_data / "fieldday" / "D01.nmea"), "-o", str(out),
+                                 "--deployments", str(sheet)])
+    assert r.exit_code == 2, r.output
+    assert why in r.output and "sheet.csv" in r.output
+    assert r.output.count("\n") == 1 and r.output.startswith("Error: ")  # one line
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_batch_uses_the_sheet_inside_each_deployment_folder(sample_data, tmp_path):
+    root = tmp_path / "season"
+    (root / "day1").mkdir(parents=True)
+    shutil.copy(sample_data / "fieldday" / "D01.nmea", root / "day1")
+    shutil.copy(sample_data / "fieldday" / "deployments.csv", root / "day1")
+    r = CliRunner().invoke(cli, ["batch", str(root), "-o", str(tmp_path / "out"), "--workers", "0", "--no-figure"])
+    assert r.exit_code == 0, r.output
+    s = json.loads((tmp_path / "out" / "day1" / "summary.json").read_text())
+    assert s["deployment_sheet"] == str(root / "day1" / "deployments.csv")
+    assert s["drifters"] == json.loads(json.dumps(s["drifters"]))  # only D01: the sheet is not read as a log
+    assert list(s["drifters"]) == ["D01"]

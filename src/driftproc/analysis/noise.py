@@ -832,6 +832,11 @@ def doppler_error_analysis(track: pd.DataFrame, position_spectra: dict, *, dt_s:
     fields = doppler_fields(track.assign(drifter=track["drifter"]) if "drifter" in track else
                             track.assign(drifter="receiver"))
     if not any(r["fields"] for r in fields.values()):
+        if any(r.get("placeholder_fields") for r in fields.values()):  # speed 0.000 at every epoch
+            return {"skipped": (
+                "every Doppler velocity is exactly zero: the receiver holds its velocity at zero when "
+                "still (static hold) or the logger writes no speed; its Doppler error cannot be measured "
+                "from this log")}
         return None
     tr = track if "drifter" in track else track.assign(drifter="receiver")
     runs, us, vs, qc = [], [], [], {"missing": 0, "stale": 0, "spikes": 0, "too_fast": 0}

@@ -41,6 +41,11 @@ def _workers_cb(ctx, param, value):
 @click.option("--timeout", "timeout_s", type=click.FloatRange(min=0, min_open=True), default=30.0,
               show_default=True, help="Seconds to wait for the --scheduler connection.")
 @click.option("--figure/--no-figure", default=None, help="Write trajectory.png (default: [run] figure, else yes).")
+@click.option("--deployments", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="Deployment sheet for every deployment (default: [ingest] deployments, else each folder's "
+                   "deployments.csv).")
+@click.option("--window", type=click.Choice(["auto", "none"]), default=None,
+              help="In-water detection for drifters without a sheet row (default: [ingest] window, else auto).")
 @click.option("--keep-stages/--no-keep-stages", default=None,
               help="Write every stage's table, not only velocity.parquet (default: [run] keep_stages, else no).")
 @click.option("--progress/--no-progress", default=None,
@@ -49,7 +54,8 @@ def _workers_cb(ctx, param, value):
 @overwrite_opt
 @click.pass_context
 @handle_errors
-def batch(ctx, root, output, scheduler, workers, timeout_s, figure, keep_stages, progress, config, overwrite):
+def batch(ctx, root, output, scheduler, workers, timeout_s, figure, deployments, window, keep_stages, progress,
+          config, overwrite):
     """Every deployment folder under ROOT through the `driftproc run` chain, on Dask.
 
     A deployment folder directly holds log files (ROOT itself only when no
@@ -71,7 +77,8 @@ def batch(ctx, root, output, scheduler, workers, timeout_s, figure, keep_stages,
 
         progress = sys.stderr.isatty() and verbosity >= 0
     report = run_batch(root, output, config_path=config, scheduler=scheduler, workers=workers,
-                       overwrite=overwrite, figure=figure, keep_stages=keep_stages, progress=progress,
+                       overwrite=overwrite, figure=figure, keep_stages=keep_stages, deployments=deployments,
+                       window=window, progress=progress,
                        timeout_s=timeout_s)
     click.echo(report.table())
     c = report.counts()

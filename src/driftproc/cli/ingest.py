@@ -7,18 +7,12 @@ import logging
 
 import click
 
-from driftproc.cli.options import config_opt, handle_errors, overwrite_opt
+from driftproc.cli.options import UsageLineError, config_opt, handle_errors, overwrite_opt
 
 log = logging.getLogger(__name__)
 
 INGEST_SUBTABLES = ("drifters", "frame", "csv", "reject", "epsg", "min_valid_date", "max_h_acc_m",
                     "deployments_timezone", "window_params", "spikes", "spike_params")
-
-
-class SheetUsageError(click.ClickException):
-    """A bad deployment sheet: one line, exit status 2 (a usage error), nothing written."""
-
-    exit_code = 2
 
 
 @click.command(name="ingest")
@@ -68,7 +62,7 @@ def ingest(ctx, inputs, output, format, date, checksum, max_hdop, min_sats, depl
     try:
         res = run_ingest(list(inputs), config=cfg)
     except SheetError as e:
-        raise SheetUsageError(str(e)) from None
+        raise UsageLineError(str(e)) from None
     res.require_usable()
     write_stage(res.track, output, meta=res.meta, overwrite=overwrite, inputs=inputs)
     if as_json:

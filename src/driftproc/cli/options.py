@@ -113,6 +113,16 @@ config_opt = click.option(
 )
 
 
+class UsageLineError(click.ClickException):
+    """A usage error said in one line (no "Usage:" block): exit status 2, nothing written.
+
+    For inputs that are the user's to fix but are not a command-line option's value, e.g. a bad
+    deployment sheet.
+    """
+
+    exit_code = 2
+
+
 def handle_errors(f):
     """Turn library errors into one clear line and exit status 1."""
 

@@ -14,7 +14,7 @@ import sys
 
 import click
 
-from driftproc.cli.options import config_opt, handle_errors, overwrite_opt
+from driftproc.cli.options import UsageLineError, config_opt, handle_errors, overwrite_opt
 
 log = logging.getLogger(__name__)
 
@@ -23,6 +23,14 @@ __all__ = ["run", "RUN_TABLES", "ingest_overrides", "table_overrides"]
 #: the config tables `driftproc run` reads (as the pipeline does; restated to keep start-up lean)
 RUN_TABLES = ("ingest", "gaps", "surfing", "filter", "velocity", "run")
 
+deployments_opt = click.option(
+    "--deployments", type=click.Path(exists=True, dir_okay=False), default=None,
+    help="Deployment sheet (CSV drifter,deployed,recovered): fixes outside its windows are rejected as "
+         "OUT_OF_WATER (default: [ingest] deployments).")
+window_opt = click.option(
+    "--window", type=click.Choice(["auto", "none"]), default=None,
+    help="Drifters without a sheet row: detect the in-water windows (auto) or keep every fix (none) "
+         "(default: [ingest] window, else auto).")
 format_opt = click.option("--format", "format", type=click.Choice(["auto", "nmea", "csv", "gpx", "ubx"]),
                           default=None, help="Input format (default: [ingest] format, else detected from content).")
 
@@ -39,6 +47,29 @@ def table_overrides(cfg: dict, table: str, **flags) -> dict:
 def ingest_overrides(cfg: dict, **flags) -> dict:
     """``cfg`` with the command-line ingest flags given (not None) put into its ``[ingest]`` table."""
     return table_overrides(cfg, "ingest", **flags)
+
+
+def format_windows(summary: dict) -> str:
+    """The in-water windows of a run and what was cut, as text (stdout of ``driftproc run``)."""
+    from driftproc.textfmt import format_table
+
+    mode = summary.get("windows_mode")
+    src = f"sheet {summary['deployment_sheet']}" if summary.get("deployment_sheet") else f"window {mode}"
+    lines = [f"in-water windows ({src}):"]
+    if summary.get("windows"):
+        lines.append(format_table(["drifter", "start", "end", "source"],
+                                  [[w["drifter"], w["start"], w["end"], w.get("source", "")]
+                                   for w in summary["windows"]], align="<<<<"))
+    cuts = summary.get("cuts") or []
+    if cuts:
+        lines.append(f"cut ({len(cuts)}):")
+        lines.append(format_table(["drifter", "start", "end", "kind", "why"],
+                                  [[c["drifter"], c["start"], c["end"], c["kind"], c["why"]] for c in cuts],
+                                  align="<<<<<"))
+    if summary.get("spikes"):
+        lines.append(f"position spikes rejected: {sum(int(s.get('fixes', 1)) for s in summary['spikes'])} fix(es) "
+                     f"in {len(summary['spikes'])} spike(s)")
+    return "\n".join(lines) + "\n"
 
 
 class _Progress:
@@ -66,6 +97,8 @@ class _Progress:
 @click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
               help="Output folder (created if needed).")
 @format_opt
+@deployments_opt
+@window_opt
 @click.option("--figure/--no-figure", default=True, show_default=True,
               help="Write trajectory.png and timeseries.png.")
 @click.option("--local/--utm", "local_frame", default=True, show_default=True,
@@ -81,7 +114,8 @@ class _Progress:
 @overwrite_opt
 @click.pass_context
 @handle_errors
-def run(ctx, inputs, output, format, figure, local_frame, velocity_source, keep_stages, progress, config, overwrite):
+def run(ctx, inputs, output, format, deployments, window, figure, local_frame, velocity_source, keep_stages,
+        progress, config, overwrite):
     """The whole chain, ingest -> gaps -> surfing -> filter -> velocity.
 
     INPUT... are raw logs or folders of logs.  Writes velocity.parquet,
@@ -95,7 +129,8 @@ def run(ctx, inputs, output, format, figure, local_frame, velocity_source, keep_
 
     cfg = ctx.meta.get("driftproc_config", {}) or {}
     source = str(config or "config")  # the config callback has checked its top-level tables
-    cfg = table_overrides(ingest_overrides(cfg, format=format), "velocity", source=velocity_source)
+    cfg = ingest_overrides(cfg, format=format, deployments=deployments, window=window)
+    cfg = table_overrides(cfg, "velocity", source=velocity_source)
     verbosity = (ctx.obj or {}).get("verbosity", 0) if ctx.obj is not None else 0
     if progress is None:
         progress = sys.stderr.isatty() and verbosity >= 0
@@ -106,9 +141,13 @@ def run(ctx, inputs, output, format, figure, local_frame, velocity_source, keep_
     except RunFailed as e:
         if e.stage == "config":  # a bad config is a usage error (exit 2), like a bad key in [run]
             raise click.BadParameter(str(e), param_hint="'--config'") from None
+        if e.stage == "sheet":  # so is a bad deployment sheet: one line, exit 2, nothing written
+            raise UsageLineError(str(e)) from None
         raise
     finally:
         bar.close()
+    if res.summary.get("windows_mode"):
+        click.echo(format_windows(res.summary))
     click.echo(res.text)
     click.echo(f"wrote {len(output_names(figure, keep_stages))} files to {res.outdir}/")
     if res.unreadable:

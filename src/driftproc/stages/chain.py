@@ -377,6 +377,11 @@ def format_surfing_report(rep: dict) -> str:
             mn = "" if e["mean_speed_ms"] is None else f"{e['mean_speed_ms']:.2f}"
             lines.append(f"  {e['drifter']:<{w}} {e['start']:<26} {e['end']:<26} {e['duration_s']:>6.0f} "
                          f"{mx:>7} {mn:>8}")
+    others = rep.get("not_surfing") or []
+    if others:  # faster than a bore or longer than one lasts: transport or a spike, never surfing
+        lines.append(f"  not surfing ({len(others)}, removed): "
+                     + "; ".join(f"{o['drifter']} {o['start']} {o.get('kind', '')}: {o.get('why', '')}"
+                                 for o in others[:5]) + (" ..." if len(others) > 5 else ""))
     return "\n".join(lines)
 
 
