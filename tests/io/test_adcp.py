@@ -20,8 +20,8 @@ import pytest
 from driftproc.errors import InputError, ParseError
 from driftproc.io.adcp import (
     AdcpHeaderError,
-    depth_average,
     deployment_interval,
+    depth_average,
     nortek_rotation,
     pressure_to_depth,
     read_adcp,

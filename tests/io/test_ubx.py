@@ -17,11 +17,10 @@ from pyubx2 import UBXMessage
 from driftproc.errors import DriftprocError, ParseError
 from driftproc.io.base import RAW_COLUMNS, ReadResult
 from driftproc.io.ubx import read_ubx, ubx_fix_quality
-from driftproc.schema import Flag, FixQuality
+from driftproc.schema import FixQuality, Flag
 
 
-
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def pvt_at(i: int) -> bytes:
     """The i-th of a series of 1 Hz NAV-PVT frames (iTOW = 1000 (i + 1) ms), cached."""
     return pvt(iTOW=1000 * (i + 1), second=i)

@@ -62,7 +62,7 @@ def test_sample_layout_and_counts(sample_data):
     c = meta["counts"]
     assert c["dropouts_longer_than_10s"] >= 1 and c["surfing_bursts"] >= 1 and c["corrupt_lines"] >= 3
     assert meta["start_utc"] == "2024-02-29T23:35:00Z"
-    for did, d in meta["drifters"].items():
+    for d in meta["drifters"].values():
         data = (sample_data / "deployments" / "citybeach" / d["file"]).read_bytes()
         bad = [i for i, ln in enumerate(lines(data), 1) if not valid(ln)]
         assert bad == sorted(x["line"] for x in d["corrupt_lines"])
