@@ -78,7 +78,7 @@ def measure(seed: int, cfg: FieldDayConfig, workdir: Path) -> list[dict]:
             for e in ev:  # a few per drifter
                 a, b = pd.Timestamp(e["start"]), pd.Timestamp(e["end"])
                 outside = ((dry >= a) & (dry <= b)).any()
-                bad_ev += bool(e["max_speed_ms"] and e["max_speed_ms"] > 7.0 or e["duration_s"] > 36 or outside)
+                bad_ev += bool(e["max_speed_m_s"] and e["max_speed_m_s"] > 7.0 or e["duration_s"] > 36 or outside)
             v = vel[(vel.drifter == did)]
             vok = np.isfinite(v.u.to_numpy()) & ~v.edge.to_numpy(bool) & v.in_water.fillna(False).to_numpy(bool)
             rows.append({

@@ -16,14 +16,54 @@ that names it and lists the known ones.
 
 from __future__ import annotations
 
+import logging
 import tomllib
+import warnings
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 from driftproc.errors import ConfigError
 
-__all__ = ["check_keys", "config_table", "load_config"]
+__all__ = ["check_keys", "config_table", "load_config", "rename_deprecated_keys", "DEPRECATED_KEYS"]
+
+log = logging.getLogger(__name__)
+
+#: old config keys -> their current names, per table: they keep working, with a deprecation warning.
+#: (``_ms`` read as milliseconds; metres per second are ``_m_s`` everywhere.)
+DEPRECATED_KEYS: dict[str, dict[str, str]] = {
+    "surfing": {"speed_threshold_ms": "speed_threshold_m_s"},
+}
+
+
+def rename_deprecated_keys(table: dict, where: str, source: str = "config") -> dict:
+    """``table`` with its deprecated keys renamed to their current names (a warning for each).
+
+    >>> import warnings
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore")
+    ...     rename_deprecated_keys({"speed_threshold_ms": 2.5}, "surfing")
+    {'speed_threshold_m_s': 2.5}
+
+    Raises
+    ------
+    ConfigError
+        Both the old and the new name are given.
+    """
+    aliases = DEPRECATED_KEYS.get(where, {})
+    if not any(k in table for k in aliases):
+        return table
+    out = dict(table)
+    for old, new in aliases.items():
+        if old not in out:
+            continue
+        if new in out:
+            raise ConfigError(f"{source}: [{where}] gives both '{old}' and its new name '{new}'; keep '{new}'")
+        msg = f"{source}: [{where}] {old} is deprecated, call it {new} (m/s)"
+        log.warning("%s", msg)
+        warnings.warn(msg, DeprecationWarning, stacklevel=2)
+        out[new] = out.pop(old)
+    return out
 
 
 def load_config(path: str | Path | None, what: str = "config") -> dict[str, Any]:

@@ -123,7 +123,7 @@ def resolve_config(config: dict | str | os.PathLike | None, source: str | None =
         An unknown key in one of the run's tables, a table that is not a table,
         or a bad ingest setting.
     """
-    from driftproc.config import check_keys, load_config
+    from driftproc.config import check_keys, load_config, rename_deprecated_keys
     from driftproc.stages.chain import stage_parameters
     from driftproc.stages.ingest import IngestConfig
 
@@ -136,7 +136,7 @@ def resolve_config(config: dict | str | os.PathLike | None, source: str | None =
         t = cfg.get(name, {})
         if not isinstance(t, dict):
             raise ConfigError(f"{src}: [{name}] must be a table")
-        out[name] = dict(t)
+        out[name] = rename_deprecated_keys(dict(t), name, source=src)
     for name in processing_stages():
         check_keys(out[name], stage_parameters(name), name, source=src)
     out["ingest"] = IngestConfig.from_dict(out["ingest"], source=src)
@@ -148,7 +148,7 @@ def drifter_summary(ingest_df, gaps_rep: dict, surf_rep: dict, vel_df) -> dict:
     """Per-drifter summary of a run (fixes, gaps, segments, surfing, speeds).
 
     Mean and maximum speed (m/s) are over samples with a velocity outside the
-    filter's edge zones (``edge`` false); ``max_speed_all_ms`` includes them.
+    filter's edge zones (``edge`` false); ``max_speed_all_m_s`` includes them.
     """
     import numpy as np
 
@@ -177,13 +177,13 @@ def drifter_summary(ingest_df, gaps_rep: dict, surf_rep: dict, vel_df) -> dict:
             "surfing_events": s.get("events", 0),
             "surfing_s": s.get("surfing_s", 0.0),
             "samples_with_velocity": int(np.isfinite(sp).sum()),
-            "mean_speed_ms": float(np.mean(sp[good])) if good.any() else None,
-            "max_speed_ms": float(np.max(sp[good])) if good.any() else None,
-            "max_speed_all_ms": float(np.nanmax(sp)) if np.isfinite(sp).any() else None,
+            "mean_speed_m_s": float(np.mean(sp[good])) if good.any() else None,
+            "max_speed_m_s": float(np.max(sp[good])) if good.any() else None,
+            "max_speed_all_m_s": float(np.nanmax(sp)) if np.isfinite(sp).any() else None,
         }
         if {"u", "v"} <= set(v.columns) and good.any():
-            rec["mean_u_ms"] = float(np.mean(v["u"].to_numpy(dtype=float)[good]))
-            rec["mean_v_ms"] = float(np.mean(v["v"].to_numpy(dtype=float)[good]))
+            rec["mean_u_m_s"] = float(np.mean(v["u"].to_numpy(dtype=float)[good]))
+            rec["mean_v_m_s"] = float(np.mean(v["v"].to_numpy(dtype=float)[good]))
         out[d] = rec
     return out
 
@@ -199,10 +199,10 @@ def format_summary(summary: dict) -> str:
         return None if x is None else format(x, fmt)
 
     header = ["drifter", "fixes", "rejected", "filled", "gaps", "long", "segs", "surf_ev", "surf_s",
-              "mean_speed_ms", "max_speed_ms"]
+              "mean_speed_m_s", "max_speed_m_s"]
     rows = [[d, r["fixes"], r["rejected"], r["samples_filled"], r["gaps_filled"], r["long_gaps"], r["segments"],
-             r["surfing_events"], f(r["surfing_s"], ".0f"), f(r["mean_speed_ms"], ".3f"),
-             f(r["max_speed_ms"], ".3f")] for d, r in summary["drifters"].items()]
+             r["surfing_events"], f(r["surfing_s"], ".0f"), f(r["mean_speed_m_s"], ".3f"),
+             f(r["max_speed_m_s"], ".3f")] for d, r in summary["drifters"].items()]
     return "\n".join([
         format_table(header, [[c if c is None else str(c) for c in row] for row in rows]),
         "",

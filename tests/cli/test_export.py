@@ -67,7 +67,7 @@ def test_geojson_one_linestring_per_segment(velocity_file, tmp_path):
     assert f0["geometry"]["type"] == "LineString"
     lon, lat = np.array(f0["geometry"]["coordinates"]).T
     assert np.all((115.7 < lon) & (lon < 115.8) & (-32.0 < lat) & (lat < -31.9))
-    assert {"drifter", "segment", "start", "end", "samples", "mean_speed_ms", "times"} <= set(
+    assert {"drifter", "segment", "start", "end", "samples", "mean_speed_m_s", "times"} <= set(
         f0["properties"]
     )
     assert len(f0["properties"]["times"]) == len(f0["geometry"]["coordinates"])

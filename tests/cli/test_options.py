@@ -80,7 +80,7 @@ def test_typo_in_ingest_csv_with_nmea_inputs_is_a_usage_error(tmp_path, log_file
         ('[ingest]\nreject = ["NOFIX"]\n', "[ingest]", "NOFIX"),
         ("[ingest.frame]\norigin_lat = 1.0\n", "[ingest.frame]", "origin_lon"),
         ("[validate]\nbootstrapp = 10\n", "[validate]", "bootstrapp"),  # a table export never reads
-        ('[surfing]\nspeed_threshold_ms = "fast"\n', "[surfing]", "speed_threshold_ms"),
+        ('[surfing]\nspeed_threshold_m_s = "fast"\n', "[surfing]", "speed_threshold_m_s"),
         ("[simulate.swep]\nx = 1\n", "[simulate]", "swep"),
         ("gaps = 3\n", "[gaps]", "must be a table"),
     ],
@@ -117,7 +117,7 @@ def test_format_table_stays_aligned_with_long_names():
         ["a-drifter-with-a-very-long-name", "12", None],
         ["D3", "100000", "1.000"],
     ]
-    text = format_table(["drifter", "fixes", "mean_speed_ms"], rows)
+    text = format_table(["drifter", "fixes", "mean_speed_m_s"], rows)
     lines = text.splitlines()
     assert len({len(x) for x in lines}) == 1  # right-aligned last column: equal line lengths
     ends = [[i + len(tok) for i, tok in _tokens(x)] for x in lines]

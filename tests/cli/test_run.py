@@ -33,7 +33,7 @@ def test_run_without_config_writes_every_file(ran):
         assert (out / f).is_file(), f
     assert (out / "trajectory.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (out / "timeseries.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "D01" in text and "mean_speed_ms" in text
+    assert "D01" in text and "mean_speed_m_s" in text
     df, meta = read_stage(out / "velocity.parquet")
     need = {"drifter", "time", "easting", "northing", "u", "v", "ax", "ay", "segment", "interpolated", "surfing"}
     assert need <= set(df.columns)
@@ -103,9 +103,9 @@ def test_summary_json_per_drifter(ran):
     s = json.loads((out / "summary.json").read_text())
     assert sorted(s["drifters"]) == ["D01", "D02", "D03", "D04"]
     d = s["drifters"]["D01"]
-    for k in ("fixes", "gaps_filled", "segments", "surfing_events", "mean_speed_ms", "max_speed_ms"):
+    for k in ("fixes", "gaps_filled", "segments", "surfing_events", "mean_speed_m_s", "max_speed_m_s"):
         assert k in d
-    assert 0.05 < d["mean_speed_ms"] < 1.0 and d["max_speed_ms"] < 2.0
+    assert 0.05 < d["mean_speed_m_s"] < 1.0 and d["max_speed_m_s"] < 2.0
     assert sum(v["surfing_events"] for v in s["drifters"].values()) == len(s["surfing_events"]) > 0
     assert set(s["parameters"]) == {"ingest", "gaps", "surfing", "filter", "velocity"}
 
@@ -125,7 +125,8 @@ def test_config_tables_and_unknown_keys(sample_data, tmp_path):
     assert r.exit_code == 0, r.output
     assert not (out / "trajectory.png").exists()
     hist = read_stage(out / "velocity.parquet")[1].history
-    assert hist[3]["parameters"]["cutoff_hz"] == 0.03 and hist[2]["parameters"]["speed_threshold_ms"] == 2.5
+    # speed_threshold_ms in the file: the old name of speed_threshold_m_s, still read (with a warning)
+    assert hist[3]["parameters"]["cutoff_hz"] == 0.03 and hist[2]["parameters"]["speed_threshold_m_s"] == 2.5
     for text, key in (("[filter]\ncutof_hz = 1\n", "cutof_hz"), ("[filters]\n", "filters"),
                       ("[run]\nfigures = 1\n", "figures")):
         cfg.write_text(text)
@@ -247,7 +248,7 @@ def test_run_with_a_sheet_leaves_no_velocity_outside_its_windows(sample_data, tm
         inside |= (t >= a) & (t <= b)
     assert inside.all()
     assert s["spikes"] and all(sp["kind"] in ("spike", "jump") or sp["fixes"] >= 1 for sp in s["spikes"])
-    assert all(e["max_speed_ms"] is None or e["max_speed_ms"] <= 7.0 for e in s["surfing_events"])
+    assert all(e["max_speed_m_s"] is None or e["max_speed_m_s"] <= 7.0 for e in s["surfing_events"])
 
 
 def test_run_finds_the_drift_without_a_sheet(sample_data, tmp_path):

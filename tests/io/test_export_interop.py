@@ -341,7 +341,7 @@ def test_movingpandas_from_geoparquet_points_and_geojson_lines(files, table, tmp
     # speeds: the run summary's definitions (edge samples left out of mean/max)
     p0 = fc["features"][0]["properties"]
     sp = d01["speed"][(d01["segment"] == 0) & ~d01["edge"]]
-    assert p0["mean_speed_ms"] == round(float(sp.mean()), 4) and "mean_speed_m_s" not in p0
+    assert p0["mean_speed_m_s"] == round(float(sp.mean()), 4) and "mean_speed_ms" not in p0
 
 
 def test_geoparquet_lines_carry_vertex_times(table, tmp_path):

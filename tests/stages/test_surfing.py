@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from driftproc.stages.gaps import fill_gaps
-from driftproc.stages.surfing import reject_surfing, surf_mask, surf_threshold_ms
+from driftproc.stages.surfing import reject_surfing, surf_mask, surf_threshold_m_s
 
 
 def _with_burst(track, *, start=300, length=8, speed=3.5, bearing_deg=90.0, noise_m=1.0, seed=1, n=900):
@@ -31,7 +31,7 @@ def test_a_bore_burst_is_detected_and_splits_the_segment(track):
     assert s[300:308].all()  # the whole burst
     assert s.sum() <= 8 + 2 * (3 + 2)  # plus margins and window smear
     ev = rep["events"][0]
-    assert 3.0 < ev["max_speed_ms"] < 4.0
+    assert 3.0 < ev["max_speed_m_s"] < 4.0
     # rejected samples are gaps: no position, no segment; the track is split around them
     assert out.loc[s, "easting"].isna().all() and (out.loc[s, "segment"] == -1).all()
     assert out.loc[~s, "segment"].nunique() == 2
@@ -59,17 +59,17 @@ def test_short_events_can_be_refilled(track):
 
 
 def test_bore_speed_threshold():
-    np.testing.assert_allclose(surf_threshold_ms(depth_m=0.8, wave_height_m=0.6, bore_fraction=0.6),
+    np.testing.assert_allclose(surf_threshold_m_s(depth_m=0.8, wave_height_m=0.6, bore_fraction=0.6),
                                0.6 * np.sqrt(9.81 * 1.4), rtol=1e-12)
     with pytest.raises(ValueError, match="both"):
-        surf_threshold_ms(depth_m=1.0)
+        surf_threshold_m_s(depth_m=1.0)
 
 
 def test_min_duration_and_margins():
     sp = np.zeros(30)
     sp[10] = 5.0  # a single-sample spike: not an event
     sp[20:23] = 5.0
-    m = surf_mask(sp, threshold_ms=2.0, min_samples=2, margin_samples=2)
+    m = surf_mask(sp, threshold_m_s=2.0, min_samples=2, margin_samples=2)
     assert np.flatnonzero(m).tolist() == list(range(18, 25))
 
 

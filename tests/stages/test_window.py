@@ -237,4 +237,4 @@ def test_the_chain_treats_rejected_spikes_as_dropouts_and_reports_no_fast_surfin
                    & (ok.time <= pd.Timestamp(w["end"]))).to_numpy()
     assert inside.all()  # no velocity outside the sheet's windows
     surf = out.reports["surfing"]
-    assert all(e["max_speed_ms"] <= surf["max_speed_m_s"] for e in surf["events"])
+    assert all(e["max_speed_m_s"] <= surf["max_speed_m_s"] for e in surf["events"])

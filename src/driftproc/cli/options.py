@@ -8,7 +8,7 @@ import math
 
 import click
 
-from driftproc.config import check_keys, config_table, load_config
+from driftproc.config import check_keys, config_table, load_config, rename_deprecated_keys
 from driftproc.errors import DriftprocError
 from driftproc.textfmt import format_table  # noqa: F401  (re-exported for the commands)
 
@@ -73,6 +73,7 @@ def _config_callback(ctx: click.Context, param, value):
         table_name = f"{ctx.parent.info_name}.{name}"
     try:
         table = config_table(cfg, table_name) if cfg else {}
+        table = rename_deprecated_keys(table, table_name, source=str(value))
     except DriftprocError as e:
         raise click.BadParameter(f"{value}: {e}".replace(f"{value}: config: ", f"{value}: "),
                                  ctx=ctx, param=param) from None
@@ -215,7 +216,8 @@ def check_config_tables(cfg: dict, source: str) -> None:
             continue
         if not isinstance(table, dict):
             raise ConfigError(f"{source}: [{name}] must be a table, not a {type(table).__name__}")
-        _check_command_table(cli.get_command(root, name), table, name, source)
+        _check_command_table(cli.get_command(root, name), rename_deprecated_keys(table, name, source), name,
+                             source)
         if name == "ingest":
             _check_ingest_table(table, source)
 

@@ -97,8 +97,9 @@ def gaps(input, output, max_gap_s, method, interval_s, as_json, config, overwrit
 @click.command(name="surfing")
 @in_arg
 @output_opt("Output stage file (Parquet).")
-@click.option("--speed-threshold-ms", type=float, default=2.0, show_default=True, callback=positive,
-              help="Window speed (m/s) above which a drifter is surfing.")
+@click.option("--speed-threshold-m-s", "--speed-threshold-ms", "speed_threshold_m_s", type=float, default=2.0,
+              show_default=True, callback=positive,
+              help="Window speed (m/s) above which a drifter is surfing (--speed-threshold-ms: its old name).")
 @click.option("--depth-m", type=float, default=None, callback=positive,
               help="Water depth (m); with --wave-height-m the threshold is a fraction of the bore speed.")
 @click.option("--wave-height-m", type=float, default=None, callback=nonneg, help="Wave height (m).")
@@ -124,14 +125,14 @@ def gaps(input, output, max_gap_s, method, interval_s, as_json, config, overwrit
 @config_opt
 @overwrite_opt
 @handle_errors
-def surfing(input, output, speed_threshold_ms, depth_m, wave_height_m, bore_fraction, window_s,
+def surfing(input, output, speed_threshold_m_s, depth_m, wave_height_m, bore_fraction, window_s,
             min_duration_s, margin_s, max_gap_s, method, direction, max_speed_m_s, max_duration_s, as_json,
             config, overwrite):
     """Detect and reject surfing events (drifter carried shoreward by a bore).
 
     Reads the output of `driftproc gaps`.  Prints each event.
     """
-    params = dict(speed_threshold_ms=speed_threshold_ms, depth_m=depth_m, wave_height_m=wave_height_m,
+    params = dict(speed_threshold_m_s=speed_threshold_m_s, depth_m=depth_m, wave_height_m=wave_height_m,
                   bore_fraction=bore_fraction, window_s=window_s, min_duration_s=min_duration_s,
                   margin_s=margin_s, max_gap_s=max_gap_s, method=method, direction=direction,
                   max_speed_m_s=max_speed_m_s, max_duration_s=max_duration_s)

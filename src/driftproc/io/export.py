@@ -51,9 +51,9 @@ GeoJSON
 A FeatureCollection with one LineString per drifter segment (WGS84 lon/lat,
 RFC 7946).  Properties: ``drifter``, ``segment``, ``start``, ``end``,
 ``samples``, ``times`` (the ISO 8601 UTC time of every vertex, the same
-length as ``coordinates``), ``mean_speed_ms``/``max_speed_ms`` over samples
+length as ``coordinates``), ``mean_speed_m_s``/``max_speed_m_s`` over samples
 outside the filter's edge zones (the definition of the run summary's columns
-of the same name), ``max_speed_all_ms`` including them, and counts of
+of the same name), ``max_speed_all_m_s`` including them, and counts of
 interpolated, surfing and edge samples.  Samples without a position (rejected
 fixes, unfilled holes) are left out.
 
@@ -220,9 +220,9 @@ def _segment_runs(df: pd.DataFrame):
 def segment_summaries(df: pd.DataFrame, meta: StageMeta | None = None) -> list[dict]:
     """One record per drifter segment: rows, lon/lat and times of its vertices, speeds.
 
-    Speeds follow the run summary's definitions: ``mean_speed_ms`` and
-    ``max_speed_ms`` over samples with a velocity outside the filter's edge
-    zones (``edge`` false), ``max_speed_all_ms`` over every sample (m/s).
+    Speeds follow the run summary's definitions: ``mean_speed_m_s`` and
+    ``max_speed_m_s`` over samples with a velocity outside the filter's edge
+    zones (``edge`` false), ``max_speed_all_m_s`` over every sample (m/s).
 
     Parameters
     ----------
@@ -262,9 +262,9 @@ def segment_summaries(df: pd.DataFrame, meta: StageMeta | None = None) -> list[d
         if speed is not None:
             sp = speed[r]
             good = np.isfinite(sp) & ~edge[r]
-            props["mean_speed_ms"] = round(float(np.mean(sp[good])), 4) if good.any() else None
-            props["max_speed_ms"] = round(float(np.max(sp[good])), 4) if good.any() else None
-            props["max_speed_all_ms"] = round(float(np.nanmax(sp)), 4) if np.isfinite(sp).any() else None
+            props["mean_speed_m_s"] = round(float(np.mean(sp[good])), 4) if good.any() else None
+            props["max_speed_m_s"] = round(float(np.max(sp[good])), 4) if good.any() else None
+            props["max_speed_all_m_s"] = round(float(np.nanmax(sp)), 4) if np.isfinite(sp).any() else None
         for c, m in flags.items():
             props[f"{c}_samples"] = int(m[r].sum())
         if meta is not None:

@@ -84,8 +84,10 @@ def read_noise_report(path) -> dict:
 
 def _resolve(stage: str, params: dict | None, meta: StageMeta | None, where: str):
     """Full parameter dict (defaults filled) and the library keywords."""
+    from driftproc.config import rename_deprecated_keys
+
     defaults = stage_parameters(stage)
-    params = dict(params or {})
+    params = rename_deprecated_keys(dict(params or {}), stage, source=where)
     unknown = [k for k in params if k not in defaults]
     if unknown:
         raise ConfigError(
@@ -363,7 +365,7 @@ def format_gaps_report(rep: dict) -> str:
 def format_surfing_report(rep: dict) -> str:
     """The surfing stage's report as text (what ``driftproc surfing`` prints)."""
     lines = [
-        f"surfing: threshold {rep['threshold_ms']:.2f} m/s ({rep['direction']}), window {rep['window_s']:g} s, "
+        f"surfing: threshold {rep['threshold_m_s']:.2f} m/s ({rep['direction']}), window {rep['window_s']:g} s, "
         f"min {rep['min_duration_s']:g} s, margin {rep['margin_s']:g} s",
         f"  {rep['n_events']} event(s), {rep['surfing_samples']} samples flagged, "
         f"{rep['refilled_samples']} refilled, {rep['removed_samples']} removed (holes > {rep['max_gap_s']:g} s)",
@@ -373,8 +375,8 @@ def format_surfing_report(rep: dict) -> str:
         w = max(8, *(len(str(e["drifter"])) for e in events))
         lines.append(f"  {'drifter':<{w}} {'start':<26} {'end':<26} {'dur_s':>6} {'max_m_s':>7} {'mean_m_s':>8}")
         for e in events:
-            mx = "" if e["max_speed_ms"] is None else f"{e['max_speed_ms']:.2f}"
-            mn = "" if e["mean_speed_ms"] is None else f"{e['mean_speed_ms']:.2f}"
+            mx = "" if e["max_speed_m_s"] is None else f"{e['max_speed_m_s']:.2f}"
+            mn = "" if e["mean_speed_m_s"] is None else f"{e['mean_speed_m_s']:.2f}"
             lines.append(f"  {e['drifter']:<{w}} {e['start']:<26} {e['end']:<26} {e['duration_s']:>6.0f} "
                          f"{mx:>7} {mn:>8}")
     others = rep.get("not_surfing") or []
@@ -398,8 +400,8 @@ def format_filter_report(rep: dict) -> str:
 
 def format_velocity_report(rep: dict) -> str:
     """The velocity stage's report as text (what ``driftproc velocity`` prints)."""
-    ms = rep.get("mean_speed_ms")
-    mx = rep.get("max_speed_ms")
+    ms = rep.get("mean_speed_m_s")
+    mx = rep.get("max_speed_m_s")
     src = rep.get("source", "positions")
     how = f"{rep['scheme']} differences" if src == "positions" else f"source {src}"
     lines = [

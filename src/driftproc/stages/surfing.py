@@ -21,7 +21,7 @@ axis for 4 s, against 1 m/s for single 1 s differences.
 
 A sample is a surfing candidate when the window speed exceeds the threshold:
 
-* ``speed_threshold_ms`` (default 2.0 m/s: above the 1 m/s of strong rips plus
+* ``speed_threshold_m_s`` (default 2.0 m/s: above the 1 m/s of strong rips plus
   about 4 noise standard deviations, below the 2.5 m/s slowest bore); or, when
   ``depth_m`` and ``wave_height_m`` are given, ``bore_fraction * sqrt(g (h + H))``
   (default fraction 0.5);
@@ -87,7 +87,7 @@ from driftproc.stages.gaps import (
     validate_track,
 )
 
-__all__ = ["window_velocity", "surf_mask", "surf_threshold_ms", "reject_surfing", "event_bounds", "G"]
+__all__ = ["window_velocity", "surf_mask", "surf_threshold_m_s", "reject_surfing", "event_bounds", "G"]
 
 log = logging.getLogger(__name__)
 
@@ -96,9 +96,9 @@ G = 9.81
 _NS = 1_000_000_000
 
 
-def surf_threshold_ms(
+def surf_threshold_m_s(
     *,
-    speed_threshold_ms: float = 2.0,
+    speed_threshold_m_s: float = 2.0,
     depth_m: float | None = None,
     wave_height_m: float | None = None,
     bore_fraction: float = 0.5,
@@ -106,11 +106,11 @@ def surf_threshold_ms(
     """The surfing speed threshold, m/s.
 
     ``bore_fraction * sqrt(G * (depth_m + wave_height_m))`` when both depth and
-    wave height are given, else ``speed_threshold_ms``.
+    wave height are given, else ``speed_threshold_m_s``.
 
-    >>> surf_threshold_ms()
+    >>> surf_threshold_m_s()
     2.0
-    >>> round(surf_threshold_ms(depth_m=1.5, wave_height_m=1.0), 3)
+    >>> round(surf_threshold_m_s(depth_m=1.5, wave_height_m=1.0), 3)
     2.476
     """
     if (depth_m is None) != (wave_height_m is None):
@@ -122,9 +122,9 @@ def surf_threshold_ms(
         if not bore_fraction > 0:
             raise ValueError(f"bore_fraction must be positive, got {bore_fraction!r}")
         return float(bore_fraction * np.sqrt(G * (depth_m + wave_height_m)))
-    if not (np.isfinite(speed_threshold_ms) and speed_threshold_ms > 0):
-        raise ValueError(f"speed_threshold_ms must be a positive speed in m/s, got {speed_threshold_ms!r}")
-    return float(speed_threshold_ms)
+    if not (np.isfinite(speed_threshold_m_s) and speed_threshold_m_s > 0):
+        raise ValueError(f"speed_threshold_m_s must be a positive speed in m/s, got {speed_threshold_m_s!r}")
+    return float(speed_threshold_m_s)
 
 
 def window_velocity(p, t_s, *, half_width: int):
@@ -163,14 +163,14 @@ def window_velocity(p, t_s, *, half_width: int):
         return dp / np.where(span > 0, span, np.nan)
 
 
-def surf_mask(speed_ms, *, threshold_ms: float, min_samples: int, margin_samples: int):
+def surf_mask(speed_ms, *, threshold_m_s: float, min_samples: int, margin_samples: int):
     """Surfing samples of one segment from a speed series.
 
     Parameters
     ----------
     speed_ms : ndarray
         Window speed (onshore component or magnitude), m/s.
-    threshold_ms : float
+    threshold_m_s : float
         Speed above which a sample is a candidate, m/s.
     min_samples : int
         Shortest run of candidates that makes an event.
@@ -182,13 +182,13 @@ def surf_mask(speed_ms, *, threshold_ms: float, min_samples: int, margin_samples
     mask : ndarray of bool
         True inside an event (margins included).
 
-    >>> surf_mask(np.array([0, 0, 0, 3, 3, 3, 0, 0, 3, 0, 0.]), threshold_ms=2,
+    >>> surf_mask(np.array([0, 0, 0, 3, 3, 3, 0, 0, 3, 0, 0.]), threshold_m_s=2,
     ...           min_samples=2, margin_samples=1).astype(int).tolist()
     [0, 0, 1, 1, 1, 1, 1, 0, 0, 0, 0]
     """
     s = np.asarray(speed_ms, dtype=float)
     n = s.size
-    cand = np.nan_to_num(s, nan=-np.inf) > threshold_ms
+    cand = np.nan_to_num(s, nan=-np.inf) > threshold_m_s
     if not cand.any():
         return np.zeros(n, bool)
     d = np.diff(np.r_[0, cand.astype(np.int8), 0])
@@ -228,8 +228,8 @@ def _event_records(a, b, t_ns, speed, names, codes):
                 "end": pd.Timestamp(int(t_ns[j - 1]), tz="UTC").isoformat(),
                 "duration_s": float((t_ns[j - 1] - t_ns[i]) / _NS),
                 "samples": int(j - i),
-                "max_speed_ms": float(np.nanmax(sp)) if np.isfinite(sp).any() else None,
-                "mean_speed_ms": float(np.nanmean(sp)) if np.isfinite(sp).any() else None,
+                "max_speed_m_s": float(np.nanmax(sp)) if np.isfinite(sp).any() else None,
+                "mean_speed_m_s": float(np.nanmean(sp)) if np.isfinite(sp).any() else None,
             }
         )
     return out
@@ -238,7 +238,7 @@ def _event_records(a, b, t_ns, speed, names, codes):
 def reject_surfing(
     df: pd.DataFrame,
     *,
-    speed_threshold_ms: float = 2.0,
+    speed_threshold_m_s: float = 2.0,
     depth_m: float | None = None,
     wave_height_m: float | None = None,
     bore_fraction: float = 0.5,
@@ -258,7 +258,7 @@ def reject_surfing(
     ----------
     df : DataFrame
         Gridded table (output of :func:`driftproc.stages.gaps.fill_gaps`).
-    speed_threshold_ms : float, default 2.0
+    speed_threshold_m_s : float, default 2.0
         Absolute threshold on the window speed, m/s.
     depth_m, wave_height_m : float, optional
         Water depth and wave height, m; when both are given the threshold is
@@ -302,8 +302,8 @@ def reject_surfing(
         are not surfing (``not_surfing``: kind ``spike`` or ``transport``,
         why), and counts.
     """
-    thr = surf_threshold_ms(
-        speed_threshold_ms=speed_threshold_ms, depth_m=depth_m, wave_height_m=wave_height_m, bore_fraction=bore_fraction
+    thr = surf_threshold_m_s(
+        speed_threshold_m_s=speed_threshold_m_s, depth_m=depth_m, wave_height_m=wave_height_m, bore_fraction=bore_fraction
     )
     for name, v in (("window_s", window_s), ("min_duration_s", min_duration_s), ("margin_s", margin_s),
                     ("max_gap_s", max_gap_s)):
@@ -344,7 +344,7 @@ def reject_surfing(
         speed_all[a:b] = sp
         surf[a:b] = surf_mask(
             sp,
-            threshold_ms=thr,
+            threshold_m_s=thr,
             min_samples=int(np.ceil(min_duration_s / dt - 1e-9)),
             margin_samples=int(round(margin_s / dt)),
         )
@@ -367,7 +367,7 @@ def reject_surfing(
                 r["why"] = (f"{r['duration_s'] - 2 * margin_s:.0f} s above {thr:g} m/s, longer than a bore "
                             "ride "
                             f"(max_duration_s {max_duration_s:g} s)" if lg else
-                            f"window speed {r['max_speed_ms']:.1f} m/s above the bore-speed ceiling "
+                            f"window speed {r['max_speed_m_s']:.1f} m/s above the bore-speed ceiling "
                             f"(max_speed_m_s {max_speed_m_s:g} m/s)")
                 not_surfing.append(r)
             mark = np.zeros(n + 1, np.int64)
@@ -444,7 +444,7 @@ def reject_surfing(
     out["segment"] = new_seg
     out["interpolated"] = new_interp
     report = {
-        "threshold_ms": thr,
+        "threshold_m_s": thr,
         "max_speed_m_s": float(max_speed_m_s),
         "max_duration_s": float(max_duration_s),
         "not_surfing": not_surfing,

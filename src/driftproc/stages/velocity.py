@@ -633,8 +633,8 @@ def velocity(
         "source": source,
         "scheme": scheme,
         "samples_with_velocity": int(ok.sum()),
-        "mean_speed_ms": float(np.nanmean(out["speed"])) if ok.any() else None,
-        "max_speed_ms": float(np.nanmax(out["speed"])) if ok.any() else None,
+        "mean_speed_m_s": float(np.nanmean(out["speed"])) if ok.any() else None,
+        "max_speed_m_s": float(np.nanmax(out["speed"])) if ok.any() else None,
         "doppler_fields": fields,
     }
     if source != "positions":
