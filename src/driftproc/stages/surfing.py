@@ -302,9 +302,8 @@ def reject_surfing(
         are not surfing (``not_surfing``: kind ``spike`` or ``transport``,
         why), and counts.
     """
-    thr = surf_threshold_m_s(
-        speed_threshold_m_s=speed_threshold_m_s, depth_m=depth_m, wave_height_m=wave_height_m, bore_fraction=bore_fraction
-    )
+    thr = surf_threshold_m_s(speed_threshold_m_s=speed_threshold_m_s, depth_m=depth_m, wave_height_m=wave_height_m,
+                             bore_fraction=bore_fraction)
     for name, v in (("window_s", window_s), ("min_duration_s", min_duration_s), ("margin_s", margin_s),
                     ("max_gap_s", max_gap_s)):
         if not (v is not None and np.isfinite(v) and v >= 0):
