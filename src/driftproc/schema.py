@@ -121,6 +121,8 @@ class Flag(enum.IntFlag):
     FIX_2D = 1 << 10  #: 2-D fix (GSA/GNS/UBX mode 2): advisory
     DGPS = 1 << 11  #: differential fix (quality 2), advisory
     RTK = 1 << 12  #: RTK float or fixed (quality 4/5), advisory
+    OUT_OF_WATER = 1 << 13  #: outside every deployment window of its drifter (sheet or automatic)
+    SPIKE = 1 << 14  #: position jump a drifter in water cannot make (leaves its neighbours and returns)
 
 
 FLAG_DESCRIPTIONS: dict[str, str] = {
@@ -137,6 +139,10 @@ FLAG_DESCRIPTIONS: dict[str, str] = {
     "FIX_2D": "2-D fix (advisory)",
     "DGPS": "differential GPS fix (advisory)",
     "RTK": "RTK float or fixed fix (advisory)",
+    "OUT_OF_WATER": "outside every deployment window of its drifter: on land, in a vehicle or carried "
+    "(deployment sheet, or the automatic in-water detection)",
+    "SPIKE": "position spike: the fix leaves its neighbours faster than a drifter in water can move "
+    "(and comes back), or is a receiver's re-acquisition jump",
 }
 
 #: reasons that reject a fix by default
@@ -148,6 +154,8 @@ DEFAULT_REJECT: tuple[str, ...] = (
     "PLACEHOLDER_DATE",
     "TIME_BACKWARDS",
     "DUPLICATE_EPOCH",
+    "OUT_OF_WATER",
+    "SPIKE",
 )
 
 
@@ -157,7 +165,7 @@ def flag_names(value: int) -> list[str]:
     >>> flag_names(int(Flag.NO_FIX | Flag.HIGH_HDOP))
     ['NO_FIX', 'HIGH_HDOP']
     """
-    return [f.name for f in Flag if value & f]
+    return [str(f.name) for f in Flag if value & f]
 
 
 def flags_from_names(names) -> int:
@@ -168,7 +176,7 @@ def flags_from_names(names) -> int:
             mask |= Flag[str(n).upper()]
         except KeyError:
             raise ValueError(
-                f"unknown QC flag {n!r}; known flags: {', '.join(f.name for f in Flag)}"
+                f"unknown QC flag {n!r}; known flags: {', '.join(str(f.name) for f in Flag)}"
             ) from None
     return int(mask)
 

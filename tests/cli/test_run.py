@@ -33,7 +33,7 @@ def test_run_without_config_writes_every_file(ran):
         assert (out / f).is_file(), f
     assert (out / "trajectory.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (out / "timeseries.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "D01" in text and "mean_speed_ms" in text
+    assert "D01" in text and "mean_speed_m_s" in text
     df, meta = read_stage(out / "velocity.parquet")
     need = {"drifter", "time", "easting", "northing", "u", "v", "ax", "ay", "segment", "interpolated", "surfing"}
     assert need <= set(df.columns)
@@ -103,9 +103,9 @@ def test_summary_json_per_drifter(ran):
     s = json.loads((out / "summary.json").read_text())
     assert sorted(s["drifters"]) == ["D01", "D02", "D03", "D04"]
     d = s["drifters"]["D01"]
-    for k in ("fixes", "gaps_filled", "segments", "surfing_events", "mean_speed_ms", "max_speed_ms"):
+    for k in ("fixes", "gaps_filled", "segments", "surfing_events", "mean_speed_m_s", "max_speed_m_s"):
         assert k in d
-    assert 0.05 < d["mean_speed_ms"] < 1.0 and d["max_speed_ms"] < 2.0
+    assert 0.05 < d["mean_speed_m_s"] < 1.0 and d["max_speed_m_s"] < 2.0
     assert sum(v["surfing_events"] for v in s["drifters"].values()) == len(s["surfing_events"]) > 0
     assert set(s["parameters"]) == {"ingest", "gaps", "surfing", "filter", "velocity"}
 
@@ -125,7 +125,8 @@ def test_config_tables_and_unknown_keys(sample_data, tmp_path):
     assert r.exit_code == 0, r.output
     assert not (out / "trajectory.png").exists()
     hist = read_stage(out / "velocity.parquet")[1].history
-    assert hist[3]["parameters"]["cutoff_hz"] == 0.03 and hist[2]["parameters"]["speed_threshold_ms"] == 2.5
+    # speed_threshold_ms in the file: the old name of speed_threshold_m_s, still read (with a warning)
+    assert hist[3]["parameters"]["cutoff_hz"] == 0.03 and hist[2]["parameters"]["speed_threshold_m_s"] == 2.5
     for text, key in (("[filter]\ncutof_hz = 1\n", "cutof_hz"), ("[filters]\n", "filters"),
                       ("[run]\nfigures = 1\n", "figures")):
         cfg.write_text(text)
@@ -224,3 +225,71 @@ def test_default_config_tables_of_the_analysis_commands_are_their_defaults(comma
         if isinstance(d, (list, tuple)):
             d = list(d)
         assert v == d or (isinstance(d, float) and v == pytest.approx(d)), (command, k, v, d)
+
+
+# ----------------------------------------------------------------------------- field days (deployment windows)
+def test_run_with_a_sheet_leaves_no_velocity_outside_its_windows(sample_data, tmp_path):
+    import pandas as pd
+
+    log = sample_data / "fieldday" / "D01.nmea"
+    sheet = sample_data / "fieldday" / "deployments.csv"
+    out = tmp_path / "sheet"
+    r = CliRunner().invoke(cli, ["run", str(log), "-o", str(out), "--deployments", str(sheet), "--no-figure"])
+    assert r.exit_code == 0, r.output
+    assert "in-water windows (sheet" in r.output and "outside_sheet" in r.output
+    s = json.loads((out / "summary.json").read_text())
+    assert s["windows_mode"] and s["deployment_sheet"] == str(sheet)
+    wins = [(pd.Timestamp(w["start"]), pd.Timestamp(w["end"])) for w in s["windows"]]
+    assert len(wins) == 2  # the drift and the relaunch
+    v, _ = read_stage(out / "velocity.parquet")
+    t = v.loc[v["u"].notna(), "time"]
+    inside = pd.Series(False, index=t.index)
+    for a, b in wins:
+        inside |= (t >= a) & (t <= b)
+    assert inside.all()
+    assert s["spikes"] and all(sp["kind"] in ("spike", "jump") or sp["fixes"] >= 1 for sp in s["spikes"])
+    assert all(e["max_speed_m_s"] is None or e["max_speed_m_s"] <= 7.0 for e in s["surfing_events"])
+
+
+def test_run_finds_the_drift_without_a_sheet(sample_data, tmp_path):
+    out = tmp_path / "auto"
+    r = CliRunner().invoke(cli, ["run", str(sample_data / "fieldday" / "D01.nmea"), "-o", str(out), "--no-figure"])
+    assert r.exit_code == 0, r.output
+    s = json.loads((out / "summary.json").read_text())
+    assert s["windows_mode"] == "auto" and len(s["windows"]) == 2
+    kinds = {c["kind"] for c in s["cuts"]}
+    assert {"vehicle", "walking", "stationary"} <= kinds
+    none = CliRunner().invoke(cli, ["run", str(sample_data / "fieldday" / "D01.nmea"), "-o", str(tmp_path / "n"),
+                                    "--no-figure", "--window", "none"])
+    assert none.exit_code == 0, none.output
+    assert json.loads((tmp_path / "n" / "summary.json").read_text())["cuts"] == []
+
+
+@pytest.mark.parametrize("text, why", [
+    ("drifter,deployed\nD01,2024-03-01T00:21\n", "recovered"),
+    ("drifter,deployed,recovered\nD01,yesterday,2024-03-01T00:26\n", "yesterday"),
+    ("drifter,deployed,recovered\nD01,2024-03-01T00:26,2024-03-01T00:21\n", "is not after deployed"),
+])
+def test_a_bad_sheet_is_one_line_exit_2_nothing_written(sample_data, tmp_path, text, why):
+    sheet = tmp_path / "sheet.csv"
+    sheet.write_text(text)
+    out = tmp_path / "o"
+    r = CliRunner().invoke(cli, ["run", str(sample_data / "fieldday" / "D01.nmea"), "-o", str(out),
+                                 "--deployments", str(sheet)])
+    assert r.exit_code == 2, r.output
+    assert why in r.output and "sheet.csv" in r.output
+    assert r.output.count("\n") == 1 and r.output.startswith("Error: ")  # one line
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_batch_uses_the_sheet_inside_each_deployment_folder(sample_data, tmp_path):
+    root = tmp_path / "season"
+    (root / "day1").mkdir(parents=True)
+    shutil.copy(sample_data / "fieldday" / "D01.nmea", root / "day1")
+    shutil.copy(sample_data / "fieldday" / "deployments.csv", root / "day1")
+    r = CliRunner().invoke(cli, ["batch", str(root), "-o", str(tmp_path / "out"), "--workers", "0", "--no-figure"])
+    assert r.exit_code == 0, r.output
+    s = json.loads((tmp_path / "out" / "day1" / "summary.json").read_text())
+    assert s["deployment_sheet"] == str(root / "day1" / "deployments.csv")
+    assert s["drifters"] == json.loads(json.dumps(s["drifters"]))  # only D01: the sheet is not read as a log
+    assert list(s["drifters"]) == ["D01"]

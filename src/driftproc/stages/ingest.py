@@ -14,14 +14,24 @@ every format:
    rejected fixes stay in the table with ``rejected`` true;
 4. projection to UTM, one zone for the whole deployment from the median
    accepted position (``epsg`` overrides), and an optional local
-   shore-aligned frame (x cross-shore positive onshore, y longshore).
+   shore-aligned frame (x cross-shore positive onshore, y longshore);
+5. deployment windows: fixes outside every in-water window of their drifter
+   get ``OUT_OF_WATER``.  The windows come from a deployment sheet
+   (``deployments``, :mod:`driftproc.io.sheet`) or, with ``window = "auto"``
+   (the default), from the automatic in-water detection of
+   :mod:`driftproc.stages.window` (stationary on land, in a vehicle, walked or
+   carried); ``window = "none"`` takes every fix as in the water;
+6. position spikes inside the windows (``spikes``, :mod:`driftproc.stages.spikes`)
+   get ``SPIKE``.
 
-Nothing is ever deleted: the table has one row per decoded epoch.
+Nothing is ever deleted: the table has one row per decoded epoch.  The
+windows used and every cut (drifter, start, end, kind, why) are in
+``IngestResult.windows``, ``.cuts`` and ``.spikes`` and in the stage file's
+metadata (``meta.extra["windows"]``).
 """
 
 from __future__ import annotations
 
-import datetime as _dt
 import logging
 import os
 from dataclasses import asdict, dataclass, field
@@ -32,17 +42,19 @@ import numpy as np
 import pandas as pd
 
 from driftproc import geo
-from driftproc.errors import ConfigError, DriftprocError, InputError
+from driftproc.errors import ConfigError, DriftprocError, InputError, ParseError
 from driftproc.io.base import ReadResult
 from driftproc.io.stagefile import StageMeta, provenance_record
 from driftproc.schema import COLUMNS, DEFAULT_REJECT, Flag, flag_names, flags_from_names
 
 __all__ = ["IngestConfig", "IngestResult", "ingest", "read_log", "read_file", "format_report",
-           "apply_qc", "expand_inputs", "INGEST_KEYS"]
+           "apply_qc", "apply_windows", "expand_inputs", "WINDOW_MODES"]
 
 log = logging.getLogger(__name__)
 
 FORMATS = ("auto", "nmea", "csv", "gpx", "ubx")
+#: values of ``[ingest] window``
+WINDOW_MODES = ("auto", "none")
 DAY_NS = 86400 * 10**9
 
 
@@ -78,6 +90,23 @@ class IngestConfig:
         (bearing of the onshore direction, degrees clockwise from north).
     csv : dict
         Column mapping for CSV logs (see :mod:`driftproc.io.csvlog`).
+    deployments : str or None
+        Deployment sheet (CSV ``drifter,deployed,recovered``, see
+        :mod:`driftproc.io.sheet`): fixes outside their drifter's rows get
+        OUT_OF_WATER.  Drifters the sheet does not list fall back to ``window``.
+    deployments_timezone : str, float or None
+        Zone of sheet times written without one (default UTC), e.g. ``"+08:00"``.
+    window : {"auto", "none"}
+        Without a sheet row: ``auto`` detects the in-water windows
+        (:mod:`driftproc.stages.window`); ``none`` keeps every fix.
+    window_params : dict
+        Thresholds of the automatic detection (keys of
+        :class:`driftproc.stages.window.WindowParams`).
+    spikes : bool
+        Flag position spikes inside the windows (default true).
+    spike_params : dict
+        Thresholds of the spike detector (keys of
+        :class:`driftproc.stages.spikes.SpikeParams`).
     """
 
     format: str = "auto"
@@ -92,9 +121,15 @@ class IngestConfig:
     drifters: dict = field(default_factory=dict)
     frame: dict | None = None
     csv: dict = field(default_factory=dict)
+    deployments: str | None = None
+    deployments_timezone: str | float | None = None
+    window: str = "auto"
+    window_params: dict = field(default_factory=dict)
+    spikes: bool = True
+    spike_params: dict = field(default_factory=dict)
 
     @classmethod
-    def from_dict(cls, d: dict | None, source: str = "config") -> "IngestConfig":
+    def from_dict(cls, d: dict | None, source: str = "config") -> IngestConfig:
         d = dict(d or {})
         known = {f for f in cls.__dataclass_fields__}
         for k in d:
@@ -132,6 +167,39 @@ class IngestConfig:
             pd.Timestamp(self.min_valid_date)
         except ValueError:
             raise ConfigError(f"min_valid_date {self.min_valid_date!r} is not a date") from None
+        if self.window not in WINDOW_MODES:
+            raise ConfigError(f"window must be one of {', '.join(WINDOW_MODES)}, not {self.window!r}")
+        if not isinstance(self.spikes, bool):
+            raise ConfigError(f"spikes must be true or false, not {self.spikes!r}")
+        if self.deployments is not None and not isinstance(self.deployments, (str, os.PathLike)):
+            raise ConfigError(f"deployments must be the path of a deployment sheet, not {self.deployments!r}")
+        self.window_parameters()
+        self.spike_parameters()
+
+    def window_parameters(self):
+        """The automatic detection's thresholds (:class:`~driftproc.stages.window.WindowParams`)."""
+        from driftproc.stages.window import WindowParams
+
+        return _params(WindowParams, self.window_params, "window_params")
+
+    def spike_parameters(self):
+        """The spike detector's thresholds (:class:`~driftproc.stages.spikes.SpikeParams`)."""
+        from driftproc.stages.spikes import SpikeParams
+
+        return _params(SpikeParams, self.spike_params, "spike_params")
+
+
+def _params(cls, d, table: str):
+    if not isinstance(d, dict):
+        raise ConfigError(f"[ingest.{table}] must be a table of keys, got {d!r}")
+    known = tuple(cls.__dataclass_fields__)
+    for k in d:
+        if k not in known:
+            raise ConfigError(f"unknown key '{k}' in [ingest.{table}]; known keys: {', '.join(known)}")
+    try:
+        return cls(**d)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"[ingest.{table}]: {e}") from None
 
 
 @dataclass
@@ -150,6 +218,17 @@ class IngestResult:
         Per-drifter summary (fixes, kept, rejected by reason, span, gaps, rate).
     errors : list of (str, str)
         Files that could not be read, with the reason.
+    windows : list of dict
+        The in-water windows used: ``drifter``, ``start``, ``end`` (ISO 8601
+        UTC), ``source`` (``"sheet"``, ``"auto"`` or ``"none"``).
+    cuts : list of dict
+        Every stretch cut as out of the water: ``drifter``, ``start``, ``end``,
+        ``kind`` (``stationary``, ``walking``, ``vehicle``, ``short`` from the
+        automatic detection; ``outside_sheet`` from a sheet), ``why``, ``fixes``.
+    spikes : list of dict
+        Every spike run flagged (and jump reported): ``drifter``, ``start``,
+        ``end``, ``kind`` (``spike`` or ``jump``), ``why``, ``fixes``,
+        ``offset_m``, ``flagged``.
     """
 
     track: pd.DataFrame
@@ -157,10 +236,27 @@ class IngestResult:
     files: list
     drifters: list
     errors: list
+    windows: list = field(default_factory=list)
+    cuts: list = field(default_factory=list)
+    spikes: list = field(default_factory=list)
 
     @property
     def crs_epsg(self) -> int | None:
         return self.meta.crs_epsg
+
+    @property
+    def usable(self) -> int:
+        """Number of fixes not rejected."""
+        return int((~self.track["rejected"].to_numpy(bool)).sum()) if len(self.track) else 0
+
+    def require_usable(self) -> None:
+        """Raise :class:`~driftproc.errors.ParseError` (one line) when no fix at all is usable."""
+        if self.usable:
+            return
+        why = _top_reasons(self.track)
+        names = ", ".join(Path(f["file"]).name for f in self.files) or "the inputs"
+        raise ParseError(f"no usable fix in {names}: {len(self.track)} fixes, all rejected"
+                         + (f" ({why})" if why else ""))
 
 
 # ----------------------------------------------------------------------------- inputs
@@ -193,14 +289,9 @@ def expand_inputs(paths) -> list[Path]:
 
 
 def _detect(path: Path) -> str:
-    try:
-        from driftproc.io.detect import detect_format
-    except ImportError:  # pragma: no cover - detect is part of the package
-        detect_format = None
-    if detect_format is not None:
-        return detect_format(path)
-    ext = path.suffix.lower()
-    return {".gpx": "gpx", ".ubx": "ubx", ".csv": "csv"}.get(ext, "nmea")
+    from driftproc.io.detect import detect_format
+
+    return detect_format(path)
 
 
 def read_file(path: str | os.PathLike, cfg: IngestConfig) -> ReadResult:
@@ -325,7 +416,8 @@ def _is_sorted(df: pd.DataFrame) -> bool:
         return False
     t = df["time"]
     isna = t.isna().to_numpy()
-    tv = np.where(isna, np.iinfo(np.int64).max, t.to_numpy(dtype="datetime64[ns]", na_value=np.datetime64("NaT")).view(np.int64))
+    t64 = t.to_numpy(dtype="datetime64[ns]", na_value=np.datetime64("NaT")).view(np.int64)
+    tv = np.where(isna, np.iinfo(np.int64).max, t64)
     same = np.diff(codes) == 0
     return not np.any(same & (np.diff(tv) < 0))
 
@@ -364,7 +456,7 @@ def _drifter_summary(g: pd.DataFrame, reject_mask: int = -1) -> dict:
             continue  # advisory flags on rejected fixes are not why they were rejected
         c = int(np.count_nonzero(fl & np.uint32(f)))
         if c:
-            reasons[f.name] = c
+            reasons[str(f.name)] = c
     out["rejected_by_reason"] = reasons
     adv = {}
     fl_all = g["flag"].to_numpy(np.uint32)
@@ -389,6 +481,147 @@ def _drifter_summary(g: pd.DataFrame, reject_mask: int = -1) -> dict:
         out.update(start=None, end=None, duration_s=0.0, interval_s=None, rate_hz=None, gaps=0,
                    longest_gap_s=0.0)
     return out
+
+
+def _top_reasons(df: pd.DataFrame, k: int = 3) -> str:
+    """The ``k`` commonest rejection reasons of a table: ``"OUT_OF_WATER 3000, NO_FIX 5"``."""
+    rej = df["rejected"].to_numpy(bool)
+    fl = df["flag"].to_numpy(np.uint32)[rej]
+    counts = {f.name: int(np.count_nonzero(fl & np.uint32(f))) for f in Flag}
+    top = sorted(((c, n) for n, c in counts.items() if c), reverse=True)[:k]
+    return ", ".join(f"{n} {c}" for c, n in top)
+
+
+def _iso(ns: int) -> str:
+    return pd.Timestamp(int(ns), tz="UTC").isoformat()
+
+
+def apply_windows(df: pd.DataFrame, cfg: IngestConfig) -> tuple[pd.DataFrame, dict]:
+    """Deployment windows (OUT_OF_WATER) and spikes (SPIKE) on a sorted, projected track table.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Sorted by drifter then time, with ``easting``, ``northing``, ``flag``
+        and ``rejected`` (:func:`apply_qc` and the projection done).
+    cfg : IngestConfig
+        ``deployments``, ``deployments_timezone``, ``window``,
+        ``window_params``, ``spikes``, ``spike_params`` and ``reject``.
+
+    Returns
+    -------
+    df : DataFrame
+        A new table with ``flag`` and ``rejected`` updated (nothing removed).
+    report : dict
+        ``mode``, ``sheet``, ``windows``, ``cuts``, ``spikes`` (see
+        :class:`IngestResult`) and ``warnings``.
+
+    Raises
+    ------
+    SheetError
+        A bad sheet, or a sheet none of whose drifters has a log.
+    """
+    from driftproc.stages.spikes import spike_mask
+    from driftproc.stages.window import in_water_mask, mask_to_windows, windows_to_mask
+
+    wparams, sparams = cfg.window_parameters(), cfg.spike_parameters()
+    sheet_w: dict = {}
+    warnings: list[str] = []
+    if cfg.deployments is not None:
+        from driftproc.io.sheet import SheetError, read_sheet, windows_by_drifter
+
+        sheet = read_sheet(cfg.deployments, timezone=cfg.deployments_timezone)
+        sheet_w = windows_by_drifter(sheet)
+        logged = set(pd.unique(df["drifter"]).astype(str))
+        unknown = sorted(set(sheet_w) - logged)
+        if unknown and len(unknown) == len(sheet_w):
+            raise SheetError(f"{cfg.deployments}: unknown drifter(s) {', '.join(unknown)}: no log has these "
+                             f"ids (logged: {', '.join(sorted(logged))}); map file stems in "
+                             "[ingest.drifters]")
+        for d in unknown:
+            warnings.append(f"{cfg.deployments}: drifter {d} has sheet rows but no log")
+        for d in sorted(logged - set(sheet_w)):
+            warnings.append(f"drifter {d} has logs but no row in {cfg.deployments}: "
+                            + ("its windows are detected automatically" if cfg.window == "auto"
+                               else "every fix is taken as in the water (window = none)"))
+    flag = df["flag"].to_numpy(np.uint32).copy()
+    t_all = df["time"].to_numpy(dtype="datetime64[ns]").view(np.int64)
+    has_t = df["time"].notna().to_numpy()
+    e_all = df["easting"].to_numpy(np.float64)
+    n_all = df["northing"].to_numpy(np.float64)
+    ok_all = ~df["rejected"].to_numpy(bool) & has_t & np.isfinite(e_all) & np.isfinite(n_all)
+    codes, names = pd.factorize(df["drifter"], sort=False)
+    bounds = np.flatnonzero(np.diff(codes)) + 1
+    starts, ends = np.r_[0, bounds], np.r_[bounds, len(codes)]
+    windows, cuts, spikes = [], [], []
+    oow_bit, spk_bit = np.uint32(Flag.OUT_OF_WATER), np.uint32(Flag.SPIKE)
+    for a, b in zip(starts, ends):  # per drifter; vectorised inside
+        if b <= a:
+            continue
+        did = str(names[codes[a]])
+        sl = slice(a, b)
+        ok = np.flatnonzero(ok_all[sl])
+        t = t_all[sl]
+        src = "sheet" if did in sheet_w else cfg.window
+        if src == "sheet":
+            w = sheet_w[did]
+            inside = windows_to_mask(t, w) & has_t[sl]
+            runs = np.diff(np.r_[0, (~inside & has_t[sl]).astype(np.int8), 0])
+            for i, j in zip(np.flatnonzero(runs == 1), np.flatnonzero(runs == -1)):
+                cuts.append({"drifter": did, "start": _iso(t[i]), "end": _iso(t[j - 1]),
+                             "kind": "outside_sheet",
+                             "why": f"outside every row of {Path(str(cfg.deployments)).name} for {did}",
+                             "fixes": int(j - i)})
+        elif src == "auto" and ok.size >= 3:
+            keep, _, cl = in_water_mask(t[ok] / 1e9, e_all[sl][ok], n_all[sl][ok], wparams)
+            if not keep.any():
+                warnings.append(f"drifter {did}: no in-water period found (the whole record is "
+                                f"{', '.join(sorted({c['kind'] for c in cl}))}); window not applied: "
+                                "give a deployment sheet, or --window none for a stationary test")
+                src, w, inside = "none", np.zeros((0, 2), np.int64), np.ones(b - a, bool)
+            else:
+                w = mask_to_windows(t[ok], keep, max_gap_s=wparams.still_window_s)
+                inside = windows_to_mask(t, w) & has_t[sl]
+                for c in cl:
+                    i, j = ok[c["start"]], ok[c["end"]]
+                    cuts.append({"drifter": did, "start": _iso(t[i]), "end": _iso(t[j]), "kind": c["kind"],
+                                 "why": c["why"], "fixes": int(j - i + 1)})
+        else:
+            src, w, inside = "none", np.zeros((0, 2), np.int64), np.ones(b - a, bool)
+        if src == "none":
+            if ok.size:
+                windows.append({"drifter": did, "start": _iso(t[ok[0]]), "end": _iso(t[ok[-1]]),
+                                "source": "none"})
+        else:
+            windows.extend({"drifter": did, "start": _iso(x), "end": _iso(y), "source": src} for x, y in w)
+            fl = flag[sl]
+            fl[has_t[sl] & ~inside] |= oow_bit
+        # spikes are judged inside the windows; a record in which the automatic detection found no
+        # in-water period is not a drift (e.g. a stationary test) and is left alone
+        if cfg.spikes and not (src == "none" and cfg.window == "auto"):
+            use = ok[inside[ok]]
+            if use.size >= 3:
+                sp, ev = spike_mask(t[use] / 1e9, e_all[sl][use], n_all[sl][use], sparams)
+                flag[a + use[sp]] |= spk_bit
+                for x in ev:
+                    i, j = use[x["start"]], use[x["end"]]
+                    flagged = x.get("flagged", True)
+                    why = (f"{x['offset_m']:.0f} m from the local track (> {sparams.spike_distance_m:g} m)"
+                           if x["kind"] == "spike" else
+                           f"jump of {x['offset_m']:.0f} m faster than {sparams.spike_speed_m_s:g} m/s; "
+                           + ("the shorter side flagged" if flagged
+                              else "long tracks on both sides: not flagged"))
+                    spikes.append({"drifter": did, "start": _iso(t[i]), "end": _iso(t[j]), "kind": x["kind"],
+                                   "why": why, "fixes": int(j - i + 1), "offset_m": round(x["offset_m"], 2),
+                                   "flagged": bool(flagged)})
+    out = df.copy(deep=False)
+    out["flag"] = flag
+    out["rejected"] = (flag & np.uint32(flags_from_names(cfg.reject))) != 0
+    mode = "sheet" if cfg.deployments is not None else cfg.window
+    report = {"mode": mode, "sheet": str(cfg.deployments) if cfg.deployments is not None else None,
+              "windows": windows, "cuts": cuts, "spikes": spikes, "warnings": warnings,
+              "window_params": asdict(wparams), "spike_params": asdict(sparams) if cfg.spikes else None}
+    return out, report
 
 
 # ----------------------------------------------------------------------------- main entry
@@ -510,14 +743,14 @@ def ingest(
                         "ingest far-apart logs separately or set [ingest] epsg",
                         ", ".join(map(str, names[:5])) + (" ..." if len(names) > 5 else ""), epsg)
     if epsg is not None:
-        e, n = geo.project(lat, lon, epsg)
+        east, north = geo.project(lat, lon, epsg)
     else:
-        e = n = np.full(len(df), np.nan)
-    df["easting"] = e
-    df["northing"] = n
+        east = north = np.full(len(df), np.nan)
+    df["easting"] = east
+    df["northing"] = north
     frame = dict(cfg.frame) if cfg.frame else None
     if frame and epsg is not None:
-        x, y = _frame_xy(e, n, frame, epsg)
+        x, y = _frame_xy(east, north, frame, epsg)
         df["x"] = x
         df["y"] = y
         oe, on = geo.project([frame["origin_lat"]], [frame["origin_lon"]], epsg)
@@ -525,19 +758,38 @@ def ingest(
     # sort by drifter then time (NaT last), stable: record order breaks ties
     if not _is_sorted(df):
         df = df.sort_values(["drifter", "time"], kind="stable", na_position="last", ignore_index=True)
+    df, wrep = apply_windows(df, cfg)
+    for w in wrep["warnings"]:
+        log.warning("%s", w)
     df = _order_columns(df)
     summaries = _summaries(df, flags_from_names(cfg.reject))
+    _usable_per_file(df, file_reports)
     params = asdict(cfg)
     hashes = {fr["file"]: fr.pop("sha256") for fr in file_reports if "sha256" in fr}
     rec = provenance_record(
         "ingest", params, inputs=read_ok, known_hashes=hashes,
         summary={"fixes": int(len(df)), "kept": int((~df["rejected"]).sum()),
                  "files": len(read_ok), "unreadable": len(errors),
-                 "bad_records": int(sum(r["bad_records"] for r in file_reports))},
+                 "bad_records": int(sum(r["bad_records"] for r in file_reports)),
+                 "window": wrep["mode"], "windows": len(wrep["windows"]), "cuts": len(wrep["cuts"]),
+                 "spikes": len([x for x in wrep["spikes"] if x["flagged"]])},
     )
     meta = StageMeta(stage="ingest", crs_epsg=epsg, frame=frame, history=[rec],
-                     extra={"files": file_reports, "drifters": summaries})
-    return IngestResult(track=df, meta=meta, files=file_reports, drifters=summaries, errors=errors)
+                     extra={"files": file_reports, "drifters": summaries, "windows": wrep})
+    return IngestResult(track=df, meta=meta, files=file_reports, drifters=summaries, errors=errors,
+                        windows=wrep["windows"], cuts=wrep["cuts"], spikes=wrep["spikes"])
+
+
+def _usable_per_file(df: pd.DataFrame, file_reports: list) -> None:
+    """``usable`` fixes per file report; a file with none is a warning naming its main reasons."""
+    src = df["source"].to_numpy(dtype=object)
+    rej = df["rejected"].to_numpy(bool)
+    for fr in file_reports:
+        sel = src == Path(fr["file"]).name
+        fr["usable"] = int(np.count_nonzero(sel & ~rej))
+        if sel.any() and fr["usable"] == 0:
+            log.warning("%s: no usable fix (%d fixes, all rejected: %s)", fr["file"], int(sel.sum()),
+                        _top_reasons(df.loc[sel]))
 
 
 def read_log(path: str | os.PathLike, **kwargs) -> pd.DataFrame:
@@ -561,7 +813,8 @@ def format_report(res: IngestResult) -> str:
         lines.append(f"ERROR: {msg}" if msg.startswith(str(path)) else f"{path}: ERROR: {msg}")
     if res.crs_epsg:
         lines.append(f"CRS: EPSG:{res.crs_epsg}")
-    hdr = f"{'drifter':<14}{'fixes':>8}{'kept':>8}{'rej':>7}{'rate_Hz':>9}  {'span (UTC)':<40}{'gaps':>5}{'max_gap_s':>10}  rejected by reason"
+    hdr = (f"{'drifter':<14}{'fixes':>8}{'kept':>8}{'rej':>7}{'rate_Hz':>9}  {'span (UTC)':<40}{'gaps':>5}"
+           f"{'max_gap_s':>10}  rejected by reason")
     lines.append(hdr)
     for s in res.drifters:
         span = ""
@@ -573,7 +826,35 @@ def format_report(res: IngestResult) -> str:
         why = ", ".join(f"{k} {v}" for k, v in s["rejected_by_reason"].items()) or "-"
         lines.append(f"{s['drifter']:<14}{s['fixes']:>8}{s['kept']:>8}{s['rejected']:>7}{rate:>9}"
                      f"  {span:<40}{s['gaps']:>5}{s['longest_gap_s']:>10.0f}  {why}")
+    lines.extend(format_windows(res))
     return "\n".join(lines)
+
+
+def _hms(iso: str) -> str:
+    return iso[11:19]
+
+
+def format_windows(res: IngestResult) -> list[str]:
+    """Lines listing the in-water windows, the cuts and the spikes of an ingest result."""
+    rep = res.meta.extra.get("windows") or {}
+    if not res.windows and not res.cuts:
+        return []
+    mode = rep.get("mode", "?")
+    out = [f"in-water windows ({'sheet ' + str(rep.get('sheet')) if mode == 'sheet' else mode}):"]
+    for w in res.windows:
+        out.append(f"  {w['drifter']:<12} {w['start'][:10]} {_hms(w['start'])}-{_hms(w['end'])}  "
+                   f"({w['source']})")
+    if res.cuts:
+        out.append("cut as out of the water:")
+        for c in res.cuts:
+            out.append(f"  {c['drifter']:<12} {_hms(c['start'])}-{_hms(c['end'])} {c['kind']:<13} "
+                       f"{c['fixes']:>6} fixes  {c['why']}")
+    flagged = [x for x in res.spikes if x["flagged"]]
+    if res.spikes:
+        out.append(f"position spikes: {len(flagged)} flagged ({sum(x['fixes'] for x in flagged)} fixes)"
+                   + (f", {len(res.spikes) - len(flagged)} jumps not flagged"
+                      if len(flagged) < len(res.spikes) else ""))
+    return out
 
 
 def flags_to_text(value: int) -> str:

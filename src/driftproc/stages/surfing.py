@@ -21,7 +21,7 @@ axis for 4 s, against 1 m/s for single 1 s differences.
 
 A sample is a surfing candidate when the window speed exceeds the threshold:
 
-* ``speed_threshold_ms`` (default 2.0 m/s: above the 1 m/s of strong rips plus
+* ``speed_threshold_m_s`` (default 2.0 m/s: above the 1 m/s of strong rips plus
   about 4 noise standard deviations, below the 2.5 m/s slowest bore); or, when
   ``depth_m`` and ``wave_height_m`` are given, ``bore_fraction * sqrt(g (h + H))``
   (default fraction 0.5);
@@ -34,6 +34,20 @@ each remaining run is widened by ``margin_s`` (default 3 s) before and after,
 because the window smears the event's start and end and the drifter is
 accelerated and decelerated at either side.  Events separated by less than the
 margin merge.
+
+Not surfing
+-----------
+Surfing is bounded by its physics: a bore moves at ``sqrt(g (h + H))``, at most
+about 5 m/s where surfzone drifters are used (h + H < 2.5 m), and carries a
+drifter for seconds (5-20 s; the bore outruns it or it reaches the swash).
+An "event" whose window speed exceeds ``max_speed_m_s`` (default 7 m/s, the
+bore speed of h + H = 5 m) is a position spike; one whose speed stays above
+the threshold for longer than ``max_duration_s`` (default 30 s; margins not
+counted) is transport (a vehicle, a walk, a boat).
+Neither is reported as surfing (``surfing`` stays false, ``events`` does not
+list it): it is listed under ``not_surfing`` with its kind (``spike`` or
+``transport``) and why, and its samples are removed like a surfing event's
+(they are not drift either).
 
 Rejection
 ---------
@@ -73,7 +87,7 @@ from driftproc.stages.gaps import (
     validate_track,
 )
 
-__all__ = ["window_velocity", "surf_mask", "surf_threshold_ms", "reject_surfing", "G"]
+__all__ = ["window_velocity", "surf_mask", "surf_threshold_m_s", "reject_surfing", "event_bounds", "G"]
 
 log = logging.getLogger(__name__)
 
@@ -82,9 +96,9 @@ G = 9.81
 _NS = 1_000_000_000
 
 
-def surf_threshold_ms(
+def surf_threshold_m_s(
     *,
-    speed_threshold_ms: float = 2.0,
+    speed_threshold_m_s: float = 2.0,
     depth_m: float | None = None,
     wave_height_m: float | None = None,
     bore_fraction: float = 0.5,
@@ -92,24 +106,25 @@ def surf_threshold_ms(
     """The surfing speed threshold, m/s.
 
     ``bore_fraction * sqrt(G * (depth_m + wave_height_m))`` when both depth and
-    wave height are given, else ``speed_threshold_ms``.
+    wave height are given, else ``speed_threshold_m_s``.
 
-    >>> surf_threshold_ms()
+    >>> surf_threshold_m_s()
     2.0
-    >>> round(surf_threshold_ms(depth_m=1.5, wave_height_m=1.0), 3)
+    >>> round(surf_threshold_m_s(depth_m=1.5, wave_height_m=1.0), 3)
     2.476
     """
     if (depth_m is None) != (wave_height_m is None):
         raise ValueError("give both depth_m and wave_height_m for a bore-speed threshold, or neither")
-    if depth_m is not None:
+    if depth_m is not None and wave_height_m is not None:
         if not (depth_m >= 0 and wave_height_m >= 0 and depth_m + wave_height_m > 0):
-            raise ValueError(f"depth_m and wave_height_m must be non-negative metres, got {depth_m!r}, {wave_height_m!r}")
+            raise ValueError(f"depth_m and wave_height_m must be non-negative metres, got {depth_m!r}, "
+                             f"{wave_height_m!r}")
         if not bore_fraction > 0:
             raise ValueError(f"bore_fraction must be positive, got {bore_fraction!r}")
         return float(bore_fraction * np.sqrt(G * (depth_m + wave_height_m)))
-    if not (np.isfinite(speed_threshold_ms) and speed_threshold_ms > 0):
-        raise ValueError(f"speed_threshold_ms must be a positive speed in m/s, got {speed_threshold_ms!r}")
-    return float(speed_threshold_ms)
+    if not (np.isfinite(speed_threshold_m_s) and speed_threshold_m_s > 0):
+        raise ValueError(f"speed_threshold_m_s must be a positive speed in m/s, got {speed_threshold_m_s!r}")
+    return float(speed_threshold_m_s)
 
 
 def window_velocity(p, t_s, *, half_width: int):
@@ -148,14 +163,14 @@ def window_velocity(p, t_s, *, half_width: int):
         return dp / np.where(span > 0, span, np.nan)
 
 
-def surf_mask(speed_ms, *, threshold_ms: float, min_samples: int, margin_samples: int):
+def surf_mask(speed_ms, *, threshold_m_s: float, min_samples: int, margin_samples: int):
     """Surfing samples of one segment from a speed series.
 
     Parameters
     ----------
     speed_ms : ndarray
         Window speed (onshore component or magnitude), m/s.
-    threshold_ms : float
+    threshold_m_s : float
         Speed above which a sample is a candidate, m/s.
     min_samples : int
         Shortest run of candidates that makes an event.
@@ -167,13 +182,13 @@ def surf_mask(speed_ms, *, threshold_ms: float, min_samples: int, margin_samples
     mask : ndarray of bool
         True inside an event (margins included).
 
-    >>> surf_mask(np.array([0, 0, 0, 3, 3, 3, 0, 0, 3, 0, 0.]), threshold_ms=2,
+    >>> surf_mask(np.array([0, 0, 0, 3, 3, 3, 0, 0, 3, 0, 0.]), threshold_m_s=2,
     ...           min_samples=2, margin_samples=1).astype(int).tolist()
     [0, 0, 1, 1, 1, 1, 1, 0, 0, 0, 0]
     """
     s = np.asarray(speed_ms, dtype=float)
     n = s.size
-    cand = np.nan_to_num(s, nan=-np.inf) > threshold_ms
+    cand = np.nan_to_num(s, nan=-np.inf) > threshold_m_s
     if not cand.any():
         return np.zeros(n, bool)
     d = np.diff(np.r_[0, cand.astype(np.int8), 0])
@@ -192,22 +207,29 @@ def surf_mask(speed_ms, *, threshold_ms: float, min_samples: int, margin_samples
     return np.cumsum(sweep[:n]) > 0
 
 
-def _events(mask, t_ns, speed, drifter):
-    d = np.diff(np.r_[0, mask.astype(np.int8), 0])
-    a = np.flatnonzero(d == 1)
-    b = np.flatnonzero(d == -1)
+def event_bounds(mask) -> tuple[np.ndarray, np.ndarray]:
+    """Start and (exclusive) end indices of the true runs of a boolean array.
+
+    >>> [a.tolist() for a in event_bounds(np.array([0, 1, 1, 0, 1], bool))]
+    [[1, 4], [3, 5]]
+    """
+    d = np.diff(np.r_[0, np.asarray(mask).astype(np.int8), 0])
+    return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+
+
+def _event_records(a, b, t_ns, speed, names, codes):
     out = []
     for i, j in zip(a, b):  # one record per event (a handful per hour), not per sample
         sp = speed[i:j]
         out.append(
             {
-                "drifter": str(drifter),
+                "drifter": str(names[codes[i]]),
                 "start": pd.Timestamp(int(t_ns[i]), tz="UTC").isoformat(),
                 "end": pd.Timestamp(int(t_ns[j - 1]), tz="UTC").isoformat(),
                 "duration_s": float((t_ns[j - 1] - t_ns[i]) / _NS),
                 "samples": int(j - i),
-                "max_speed_ms": float(np.nanmax(sp)) if np.isfinite(sp).any() else None,
-                "mean_speed_ms": float(np.nanmean(sp)) if np.isfinite(sp).any() else None,
+                "max_speed_m_s": float(np.nanmax(sp)) if np.isfinite(sp).any() else None,
+                "mean_speed_m_s": float(np.nanmean(sp)) if np.isfinite(sp).any() else None,
             }
         )
     return out
@@ -216,7 +238,7 @@ def _events(mask, t_ns, speed, drifter):
 def reject_surfing(
     df: pd.DataFrame,
     *,
-    speed_threshold_ms: float = 2.0,
+    speed_threshold_m_s: float = 2.0,
     depth_m: float | None = None,
     wave_height_m: float | None = None,
     bore_fraction: float = 0.5,
@@ -227,14 +249,16 @@ def reject_surfing(
     method: str = "linear",
     shore_normal_deg: float | None = None,
     direction: str = "auto",
-) -> pd.DataFrame:
+    max_speed_m_s: float = 7.0,
+    max_duration_s: float = 30.0,
+) -> tuple[pd.DataFrame, dict]:
     """Flag surfing events and treat them as gaps.
 
     Parameters
     ----------
     df : DataFrame
         Gridded table (output of :func:`driftproc.stages.gaps.fill_gaps`).
-    speed_threshold_ms : float, default 2.0
+    speed_threshold_m_s : float, default 2.0
         Absolute threshold on the window speed, m/s.
     depth_m, wave_height_m : float, optional
         Water depth and wave height, m; when both are given the threshold is
@@ -260,22 +284,35 @@ def reject_surfing(
         only the onshore component of the window velocity is tested.
     direction : {"auto", "onshore", "any"}
         ``"auto"``: onshore when ``shore_normal_deg`` is given, else any.
+    max_speed_m_s : float, default 7
+        Bore-speed ceiling, m/s: an event whose window speed exceeds it is a
+        position spike, not surfing.
+    max_duration_s : float, default 30
+        Duration ceiling, s: a longer event is transport, not surfing.
 
     Returns
     -------
-    DataFrame
+    frame : DataFrame
         A new table with the same rows plus ``surfing`` (bool).  Positions of
-        surfing samples (and of re-holed interpolated samples) are refilled or
-        NaN; ``segment`` and ``interpolated`` are recomputed.
-        ``attrs["report"]`` lists each event (start, end, duration, speeds) and
-        counts.
+        surfing samples, of events that are not surfing, and of re-holed
+        interpolated samples are refilled or NaN; ``segment`` and
+        ``interpolated`` are recomputed.
+    report : dict
+        Each surfing event (start, end, duration, speeds), the events that
+        are not surfing (``not_surfing``: kind ``spike`` or ``transport``,
+        why), and counts.
     """
-    thr = surf_threshold_ms(
-        speed_threshold_ms=speed_threshold_ms, depth_m=depth_m, wave_height_m=wave_height_m, bore_fraction=bore_fraction
-    )
-    for name, v in (("window_s", window_s), ("min_duration_s", min_duration_s), ("margin_s", margin_s), ("max_gap_s", max_gap_s)):
+    thr = surf_threshold_m_s(speed_threshold_m_s=speed_threshold_m_s, depth_m=depth_m, wave_height_m=wave_height_m,
+                             bore_fraction=bore_fraction)
+    for name, v in (("window_s", window_s), ("min_duration_s", min_duration_s), ("margin_s", margin_s),
+                    ("max_gap_s", max_gap_s)):
         if not (v is not None and np.isfinite(v) and v >= 0):
             raise ValueError(f"{name} must be a non-negative number of seconds, got {v!r}")
+    if not (max_speed_m_s is not None and np.isfinite(max_speed_m_s) and max_speed_m_s > thr):
+        raise ValueError(f"max_speed_m_s must be a speed above the surfing threshold {thr:g} m/s, "
+                         f"got {max_speed_m_s!r}")
+    if not (max_duration_s is not None and np.isfinite(max_duration_s) and max_duration_s > 0):
+        raise ValueError(f"max_duration_s must be a positive number of seconds, got {max_duration_s!r}")
     if direction not in ("auto", "onshore", "any"):
         raise ValueError(f"direction must be 'auto', 'onshore' or 'any', got {direction!r}")
     if direction == "onshore" and shore_normal_deg is None:
@@ -294,7 +331,7 @@ def reject_surfing(
     n = len(df)
     surf = np.zeros(n, bool)
     speed_all = np.full(n, np.nan)
-    R = frame_rotation(shore_normal_deg) if onshore else None
+    R = frame_rotation(float(shore_normal_deg)) if onshore and shore_normal_deg is not None else None
     for a, b in zip(starts, stops):  # per segment; vectorised inside
         if b - a < 2:
             continue
@@ -302,14 +339,43 @@ def reject_surfing(
         dt = detect_interval_s(tt)
         h = max(int(round(window_s / (2.0 * dt))), 1)
         vel = window_velocity(np.column_stack([e[a:b], n_[a:b]]), tt, half_width=h)
-        sp = vel @ R[0] if onshore else np.hypot(vel[:, 0], vel[:, 1])
+        sp = vel @ R[0] if R is not None else np.hypot(vel[:, 0], vel[:, 1])
         speed_all[a:b] = sp
         surf[a:b] = surf_mask(
             sp,
-            threshold_ms=thr,
+            threshold_m_s=thr,
             min_samples=int(np.ceil(min_duration_s / dt - 1e-9)),
             margin_samples=int(round(margin_s / dt)),
         )
+
+    # physics ceilings: faster than any bore is a spike, longer than any bore ride is transport
+    ea, eb = event_bounds(surf)
+    not_surfing = []
+    hole_ev = np.zeros(n, bool)
+    if ea.size:
+        dur = (t_ns[eb - 1] - t_ns[ea]) / _NS - 2.0 * margin_s  # the run above threshold, without margins
+        sp_ok = np.where(np.isfinite(speed_all), speed_all, -np.inf)
+        vmax = np.maximum.reduceat(sp_ok, ea)
+        fast = vmax > max_speed_m_s
+        long_ = dur > max_duration_s
+        bad = fast | long_
+        if bad.any():
+            recs = _event_records(ea[bad], eb[bad], t_ns, speed_all, pd.unique(df["drifter"]), codes)
+            for r, lg in zip(recs, long_[bad], strict=True):
+                r["kind"] = "transport" if lg else "spike"
+                r["why"] = (f"{r['duration_s'] - 2 * margin_s:.0f} s above {thr:g} m/s, longer than a bore "
+                            "ride "
+                            f"(max_duration_s {max_duration_s:g} s)" if lg else
+                            f"window speed {r['max_speed_m_s']:.1f} m/s above the bore-speed ceiling "
+                            f"(max_speed_m_s {max_speed_m_s:g} m/s)")
+                not_surfing.append(r)
+            mark = np.zeros(n + 1, np.int64)
+            np.add.at(mark, ea[bad], 1)
+            np.add.at(mark, eb[bad], -1)
+            hole_ev = np.cumsum(mark[:n]) > 0
+    removed_ev = hole_ev
+    surf = surf & ~hole_ev  # what stays is surfing
+    drop = surf | removed_ev  # samples removed from the positions (surfing or not drift)
 
     out = df.copy(deep=False)  # new columns replace, never write into, the input's arrays
     out["surfing"] = surf
@@ -324,12 +390,12 @@ def reject_surfing(
     interp_in = df["interpolated"].to_numpy(dtype=bool)
     # holes to reopen: surfing samples, and the filled samples of any dropout run that
     # touches a surfing run (they were interpolated from positions that may be surfing)
-    hole = (surf | interp_in) & (seg_in >= 0)
+    hole = (drop | interp_in) & (seg_in >= 0)
     d = np.diff(np.r_[0, hole.astype(np.int8), 0])
     ha, hb = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
-    rehole = surf.copy()
+    rehole = drop.copy()
     if ha.size:
-        csum = np.r_[0, np.cumsum(surf)]
+        csum = np.r_[0, np.cumsum(drop)]
         touched = (csum[hb] - csum[ha]) > 0
         mark = np.zeros(n + 1, np.int64)
         np.add.at(mark, ha[touched], 1)
@@ -338,7 +404,8 @@ def reject_surfing(
     for code, name in enumerate(names):
         rows = np.flatnonzero(codes == code)
         good = rows[(seg_in[rows] >= 0) & ~rehole[rows]]
-        ev = _events(surf[rows], t_ns[rows], speed_all[rows], name)
+        a_, b_ = event_bounds(surf[rows])
+        ev = _event_records(rows[a_], rows[b_ - 1] + 1, t_ns, speed_all, names, codes)
         events.extend(ev)
         per[str(name)] = {
             "events": len(ev),
@@ -376,7 +443,11 @@ def reject_surfing(
     out["segment"] = new_seg
     out["interpolated"] = new_interp
     report = {
-        "threshold_ms": thr,
+        "threshold_m_s": thr,
+        "max_speed_m_s": float(max_speed_m_s),
+        "max_duration_s": float(max_duration_s),
+        "not_surfing": not_surfing,
+        "n_not_surfing": len(not_surfing),
         "direction": "onshore" if onshore else "any",
         "window_s": float(window_s),
         "min_duration_s": float(min_duration_s),
@@ -385,9 +456,8 @@ def reject_surfing(
         "events": events,
         "n_events": len(events),
         "surfing_samples": int(surf.sum()),
-        "refilled_samples": int(np.sum(surf & (new_seg >= 0))),
+        "refilled_samples": int(np.sum(drop & (new_seg >= 0))),
         "removed_samples": int(np.sum(new_seg < 0) - np.sum(seg_in < 0)),
         "drifters": per,
     }
-    out.attrs["report"] = report
-    return out
+    return out, report
