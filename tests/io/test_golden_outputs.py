@@ -126,15 +126,19 @@ GOLDEN_PARSE: dict = {
     "deployments/citybeach/D04.nmea": "e70795641eb2b550d205baf913600588816f484656f01eb70f68f62ce7510d24",
     "deployments/citybeach_b/D01.nmea": "22c951f1213c22b80aa939196cfa09c38d05256005fb581425333c5f2e23c7fc",
     "deployments/citybeach_b/D02.nmea": "17dcacaf66acb35e5b71e2c8544b60385b1b66a8935732c7925c70c80d4e2230",
+    "fieldday/D01.nmea": "0b5db69d5973910e33aceec10fc5205dbc722dd18f9ea95efd0669878acd8239",
     "stationary/stationary.nmea": "45f556f58f1c027029cf65b3adaf5da1e0d5f4d864e753d6455d35d3ab670e3c"
 }
 # 137 files (gpsd, pynmeagps, pynmea2, microSWIFT)
 GOLDEN_EXTERNAL = '8999d02b99fc07dc8f1cd3e48bdd372d77565b1ff1fd863d57101743066233d4'
-GOLDEN_INGEST = '002802b21283a97284c59a11cb10e7f1c1b787394407e73a467c14b89415b058'
-GOLDEN_GAPS = '403ade1473eea515a46105197046d53e96b889a96d5800215db191b6334829fb'
-GOLDEN_GAPS_REPORT = '01c359db02e66e22dac1d0b404ca9823dca6f23911f99b4cf1b39ecc72efb890'
-GOLDEN_GAPS_PCHIP = 'b6577916860ecbcc2389bed58480bf276931755a04256a0a27784c622608f5a8'
-GOLDEN_GAPS_PCHIP_REPORT = 'c191e1a92f9b2ed2113353f2a6d92827adef005de48d661301da87f970b41240'
+# the ingest stage's output changed on main with h-field's deployment windows and spike flags
+# (fd4e4aa); these digests were computed with main's own code at fd4e4aa and are equal with
+# this branch's (gaps, reader and filter changes included)
+GOLDEN_INGEST = '5d1a8a18257d28f49a4caecc8cc99f2fd65717ca2664e3d172804b862b580e27'
+GOLDEN_GAPS = '05d88f15ad6b09d93097fd6b8ec4d5ba58eb03975f255cbe0bbfaad270667b85'
+GOLDEN_GAPS_REPORT = 'e21cf2fb6bb0dbbcc2e86c717947acbfdc3a2e855a93ec929db0e3607f1f2e38'
+GOLDEN_GAPS_PCHIP = '823dd093642d9d4b3de1691b831e1fce54589bf500ebc2d6641024e2e266f71d'
+GOLDEN_GAPS_PCHIP_REPORT = '444af6e958c93013bf1fe4205d0f4dfee0c651977ac8120d518e76fa0cded467'
 
 
 if __name__ == "__main__":  # print the digests of the current code
