@@ -212,6 +212,12 @@ def _minute(t_s: int) -> int:
     return int(np.floor(t_s / 60.0 + 0.5)) * 60
 
 
+def _seconds(rng: np.random.Generator, lo_hi: tuple[int, int]) -> int:
+    """A duration drawn from [lo, hi) s; a fixed duration (lo == hi) draws nothing."""
+    lo, hi = lo_hi
+    return int(lo) if lo >= hi else int(rng.integers(lo, hi))
+
+
 def simulate_fieldday(config: FieldDayConfig | None = None, *, seed: int = 0) -> FieldDay:
     """Simulate one field day of ``config.n_drifters`` loggers.
 
@@ -257,7 +263,7 @@ def simulate_fieldday(config: FieldDayConfig | None = None, *, seed: int = 0) ->
 
         lab = np.array(cfg.lab_xy_m) + rng.normal(0, 20, 2)
         park = np.array(cfg.carpark_xy_m) + np.array([0.0, 4.0 * d])
-        stay("land", lab, int(rng.integers(*cfg.land_s)) + int(rng.integers(*cfg.stagger_s)))
+        stay("land", lab, _seconds(rng, cfg.land_s) + _seconds(rng, cfg.stagger_s))
         # road: inland leg along y, then along x to the car park, a stop at the junction
         corner = np.array([lab[0], park[1]])
         for a, b, stop in ((lab, corner, True), (corner, park, False)):
@@ -266,8 +272,8 @@ def simulate_fieldday(config: FieldDayConfig | None = None, *, seed: int = 0) ->
             f = s / max(length, 1e-9)
             parts.append(("car", -1, a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), {}))
             if stop:
-                stay("car", b, int(rng.integers(*cfg.junction_stop_s)))
-        stay("parked", park, int(rng.integers(*cfg.parked_s)))
+                stay("car", b, _seconds(rng, cfg.junction_stop_s))
+        stay("parked", park, _seconds(rng, cfg.parked_s))
         here = park
         for k, leg in enumerate(legs):
             g = leg[(leg["drifter"] == did) & leg["released"].to_numpy()]
@@ -280,10 +286,10 @@ def simulate_fieldday(config: FieldDayConfig | None = None, *, seed: int = 0) ->
                                                "surf": g["surfing"].to_numpy(),
                                                "logged": g["logged"].to_numpy()}))
             here = np.array([xw[-1], yw[-1]])
-            stay("pickup", here, int(rng.integers(*cfg.pickup_s)))
+            stay("pickup", here, _seconds(rng, cfg.pickup_s))
         wx, wy = _line(here, park, float(rng.uniform(*cfg.walk_speed_m_s)))
         parts.append(("walk", -1, wx, wy, {}))
-        stay("land", park, int(rng.integers(*cfg.land_after_s)))
+        stay("land", park, _seconds(rng, cfg.land_after_s))
 
         kind = np.concatenate([np.full(p[2].size, p[0], dtype=object) for p in parts])
         leg_no = np.concatenate([np.full(p[2].size, p[1]) for p in parts]).astype(np.int16)
