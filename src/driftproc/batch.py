@@ -375,7 +375,7 @@ def process_deployment(spec: dict) -> DeploymentResult:
         owned = True
         out = run_deployment([ind], outd, config=spec["config"], config_source=spec.get("config_source"),
                              overwrite=overwrite, figure=spec["figure"], local_frame=spec["local_frame"],
-                             keep_stages=spec["keep_stages"])
+                             keep_stages=spec["keep_stages"], keep_frames=False)
     except RunFailed as e:
         res.stage, res.file, res.message = e.stage, e.file, str(e)
     except (DriftprocError, ValueError) as e:

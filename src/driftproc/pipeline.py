@@ -38,7 +38,7 @@ from driftproc.stages.registry import STAGES, processing_stages
 from driftproc.stages.registry import stage as stage_spec
 
 __all__ = ["run_deployment", "RunResult", "RUN_TABLES", "INCOMPLETE_MARKER", "output_names",
-           "resolve_config", "drifter_summary", "format_summary"]
+           "resolve_config", "drifter_summary", "ingest_summary", "format_summary"]
 
 log = logging.getLogger(__name__)
 
@@ -84,7 +84,8 @@ class RunResult:
         Input files that could not be read, with the reason (the other files
         were processed; ``driftproc run`` exits 1 for these).
     frames : dict of str to DataFrame
-        Each stage's table (``frames["velocity"]``).
+        Each stage's table (``frames["velocity"]``; only that one with
+        ``keep_frames=False``).
     reports : dict of str to dict
         Each stage's report.
     """
@@ -144,36 +145,67 @@ def resolve_config(config: dict | str | os.PathLike | None, source: str | None =
 
 
 # ----------------------------------------------------------------------------- summary
+def _by_drifter(df) -> dict:
+    """Drifter name -> row positions of ``df`` (one factorize and one stable sort, no per-drifter scan)."""
+    import numpy as np
+    import pandas as pd
+
+    if len(df) == 0:
+        return {}
+    codes, names = pd.factorize(df["drifter"].astype(str), sort=True)
+    order = np.argsort(codes, kind="stable")
+    bounds = np.searchsorted(codes[order], np.arange(len(names) + 1))
+    return {str(n): order[bounds[i]:bounds[i + 1]] for i, n in enumerate(names)}
+
+
+def ingest_summary(track) -> dict:
+    """Per drifter of an ingest table: fixes, rejected, first and last time (what the run summary keeps)."""
+    out = {}
+    times = track["time"]
+    rejected = track["rejected"].to_numpy(dtype=bool) if "rejected" in track.columns else None
+    for d, rows in _by_drifter(track).items():
+        t = times.iloc[rows].dropna()
+        out[d] = {
+            "fixes": int(rows.size),
+            "rejected": int(rejected[rows].sum()) if rejected is not None else 0,
+            "start": t.min().isoformat() if len(t) else None,
+            "end": t.max().isoformat() if len(t) else None,
+        }
+    return out
+
+
 def drifter_summary(ingest_df, gaps_rep: dict, surf_rep: dict, vel_df) -> dict:
     """Per-drifter summary of a run (fixes, gaps, segments, surfing, speeds).
 
-    Mean and maximum speed (m/s) are over samples with a velocity outside the
-    filter's edge zones (``edge`` false); ``max_speed_all_m_s`` includes them.
+    ``ingest_df`` is the ingest table or its :func:`ingest_summary`.  Mean and
+    maximum speed (m/s) are over samples with a velocity outside the filter's
+    edge zones (``edge`` false); ``max_speed_all_m_s`` includes them.
     """
     import numpy as np
 
+    ing_sum = ingest_df if isinstance(ingest_df, dict) else ingest_summary(ingest_df)
+    vel_rows = _by_drifter(vel_df)
+    sp_all = vel_df["speed"].to_numpy(dtype=float) if len(vel_df) else np.empty(0)
+    edge_all = (vel_df["edge"].to_numpy(dtype=bool) if "edge" in vel_df.columns and len(vel_df)
+                else np.zeros(sp_all.size, bool))
+    seg_all = vel_df["segment"].to_numpy() if len(vel_df) else np.empty(0, np.int64)
+    uv = {"u", "v"} <= set(vel_df.columns)
+    u_all = vel_df["u"].to_numpy(dtype=float) if uv else None
+    v_all = vel_df["v"].to_numpy(dtype=float) if uv else None
     out = {}
-    ing_names = ingest_df["drifter"].astype(str).to_numpy()
-    vel_names = vel_df["drifter"].astype(str).to_numpy()
-    for d in sorted(set(ing_names)):
-        ing = ingest_df[ing_names == d]
+    for d in sorted(ing_sum):
         g = gaps_rep.get("drifters", {}).get(d, {})
         s = surf_rep.get("drifters", {}).get(d, {})
-        v = vel_df[vel_names == d]
-        sp = v["speed"].to_numpy(dtype=float) if len(v) else np.empty(0)
-        edge = v["edge"].to_numpy(dtype=bool) if "edge" in v.columns and len(v) else np.zeros(sp.size, bool)
-        good = np.isfinite(sp) & ~edge
-        t = ing["time"].dropna()
+        rows = vel_rows.get(d, np.empty(0, np.int64))
+        sp, seg = sp_all[rows], seg_all[rows]
+        good = np.isfinite(sp) & ~edge_all[rows]
         rec = {
-            "fixes": int(len(ing)),
-            "rejected": int(ing["rejected"].sum()) if "rejected" in ing.columns else 0,
-            "start": t.min().isoformat() if len(t) else None,
-            "end": t.max().isoformat() if len(t) else None,
+            **ing_sum[d],
             "interval_s": g.get("interval_s"),
             "gaps_filled": g.get("gaps_filled", 0),
             "samples_filled": g.get("filled", 0),
             "long_gaps": g.get("gaps_split", 0),
-            "segments": int(v.loc[v["segment"] >= 0, "segment"].nunique()) if len(v) else 0,
+            "segments": int(np.unique(seg[seg >= 0]).size),
             "surfing_events": s.get("events", 0),
             "surfing_s": s.get("surfing_s", 0.0),
             "samples_with_velocity": int(np.isfinite(sp).sum()),
@@ -181,9 +213,9 @@ def drifter_summary(ingest_df, gaps_rep: dict, surf_rep: dict, vel_df) -> dict:
             "max_speed_m_s": float(np.max(sp[good])) if good.any() else None,
             "max_speed_all_m_s": float(np.nanmax(sp)) if np.isfinite(sp).any() else None,
         }
-        if {"u", "v"} <= set(v.columns) and good.any():
-            rec["mean_u_m_s"] = float(np.mean(v["u"].to_numpy(dtype=float)[good]))
-            rec["mean_v_m_s"] = float(np.mean(v["v"].to_numpy(dtype=float)[good]))
+        if u_all is not None and v_all is not None and good.any():
+            rec["mean_u_m_s"] = float(np.mean(u_all[rows][good]))
+            rec["mean_v_m_s"] = float(np.mean(v_all[rows][good]))
         out[d] = rec
     return out
 
@@ -249,6 +281,7 @@ def run_deployment(
     figure: bool = True,
     local_frame: bool = True,
     keep_stages: bool = False,
+    keep_frames: bool = True,
     on_step: Callable[[str], None] | None = None,
     config_source: str | None = None,
 ) -> RunResult:
@@ -273,6 +306,10 @@ def run_deployment(
     keep_stages : bool
         Write every stage's table (``ingest.parquet``, ``gaps.parquet``,
         ``surfing.parquet``, ``filtered.parquet``) besides ``velocity.parquet``.
+    keep_frames : bool
+        Return every stage's table in ``RunResult.frames`` (default); False
+        keeps only the velocity table, so a run holds one or two tables at a
+        time (the commands use this: 1e6 epochs then peak under 1 GB).
     on_step : callable, optional
         Called with each step's name when it is done (a progress bar).
     config_source : str, optional
@@ -347,9 +384,13 @@ def run_deployment(
         return rec
 
     try:
-        frames = {"ingest": res.track}
+        # What the summary and figures need is taken from each table as it passes; the tables
+        # themselves are kept only with keep_frames (each is 100-180 MB at 1e6 epochs).
+        ing_sum = ingest_summary(res.track)
+        frames = {"ingest": res.track} if keep_frames else {}
         reports: dict[str, dict] = {}
         df, meta = res.track, res.meta
+        gaps_df = marks = None
         if keep_stages:
             p = out / ingest.file
             pending.append(("ingest", p, pool.submit(_write, res.track, p, res.meta, paths)))
@@ -362,21 +403,29 @@ def run_deployment(
             # the history names the previous stage's file and its hash when it is on disk
             # (a stage whose table is not kept has no file: its record stands in the history)
             meta.history[-1]["inputs"] = [_wait(*pending.pop())] if pending else []
-            frames[name], reports[name] = df, meta.extra.get(name, {})
+            reports[name] = meta.extra.get(name, {})
+            if keep_frames or name == processing_stages()[-1]:
+                frames[name] = df
+            if name == "gaps":
+                gaps_df = df
+            elif name == "surfing" and gaps_df is not None:
+                # surfing samples at their positions before rejection (the rows of the gaps table)
+                marks = gaps_df.loc[df["surfing"].to_numpy(dtype=bool)].assign(surfing=True)
+                gaps_df = None
             stage_text[name] = spec.format_report(reports[name])
             log.info("%s", stage_text[name])
             if keep_stages or name == processing_stages()[-1]:
                 p = out / spec.file
                 pending.append((name, p, pool.submit(_write, df, p, meta, [])))
             step(name)
-        summary = _summary(paths, out, res, reports, frames, meta, keep_stages)
+        summary = _summary(paths, out, res, ing_sum, reports, frames["velocity"], meta, keep_stages)
         text = format_summary(summary)
         try:
             atomic_write(out / "summary.txt", lambda f: f.write((text + "\n").encode()))
         except DriftprocError as e:
             raise RunFailed(str(e), "summary", str(out / "summary.txt")) from None
         if figure:
-            _figures(out, frames, summary, paths, local_frame, meta)
+            _figures(out, frames["velocity"], marks, summary, paths, local_frame, meta)
             written.extend(out / n for n in FIGURE_FILES)
             step("figure")
         while pending:  # the velocity file: raise its error here, if any
@@ -415,7 +464,7 @@ def _abandon(marker: Path) -> None:
         pass
 
 
-def _summary(inputs, out: Path, res, reports: dict, frames: dict, meta, keep_stages: bool) -> dict:
+def _summary(inputs, out: Path, res, ing_sum: dict, reports: dict, velocity, meta, keep_stages: bool) -> dict:
     return {
         "inputs": list(inputs),
         "output": str(out),
@@ -428,7 +477,7 @@ def _summary(inputs, out: Path, res, reports: dict, frames: dict, meta, keep_sta
         "windows": list(res.windows),
         "cuts": list(res.cuts),
         "spikes": list(res.spikes),
-        "drifters": drifter_summary(res.track, reports["gaps"], reports["surfing"], frames["velocity"]),
+        "drifters": drifter_summary(ing_sum, reports["gaps"], reports["surfing"], velocity),
         "surfing_events": reports["surfing"].get("events", []),
         "not_surfing": reports["surfing"].get("not_surfing", []),
         "stage_files": [s.file for s in STAGES] if keep_stages else [STAGES[-1].file],
@@ -436,13 +485,11 @@ def _summary(inputs, out: Path, res, reports: dict, frames: dict, meta, keep_sta
     }
 
 
-def _figures(out: Path, frames: dict, summary: dict, inputs, local_frame: bool, meta) -> None:
+def _figures(out: Path, velocity, marks, summary: dict, inputs, local_frame: bool, meta) -> None:
     from driftproc.plots.timeseries import save_timeseries_figure
     from driftproc.plots.trajectory import save_trajectory_figure
 
     title = f"{len(summary['drifters'])} drifter(s), {Path(str(inputs[0])).name}"
-    # surfing samples at their positions before rejection (same rows as the surfing table)
-    marks = frames["gaps"].assign(surfing=frames["surfing"]["surfing"].to_numpy())
     windows = [(w["drifter"], w["start"], w["end"]) for w in summary.get("windows") or []] or None
     for name, draw, kw in (
         ("trajectory.png", save_trajectory_figure,
@@ -450,6 +497,6 @@ def _figures(out: Path, frames: dict, summary: dict, inputs, local_frame: bool, 
         ("timeseries.png", save_timeseries_figure, {"windows": windows}),
     ):
         try:
-            draw(frames["velocity"], out / name, local=local_frame, title=title, **kw)
+            draw(velocity, out / name, local=local_frame, title=title, **kw)
         except (DriftprocError, ValueError, OSError) as e:
             raise RunFailed(str(e), "figure", str(out / name)) from None

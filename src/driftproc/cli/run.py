@@ -137,7 +137,8 @@ def run(ctx, inputs, output, format, deployments, window, figure, local_frame, v
     bar = _Progress(len(RUN_TABLES) + int(figure), progress)
     try:
         res = run_deployment(inputs, output, config=cfg, config_source=source, overwrite=overwrite,
-                             figure=figure, local_frame=local_frame, keep_stages=keep_stages, on_step=bar)
+                             figure=figure, local_frame=local_frame, keep_stages=keep_stages, keep_frames=False,
+                             on_step=bar)
     except RunFailed as e:
         if e.stage == "config":  # a bad config is a usage error (exit 2), like a bad key in [run]
             raise click.BadParameter(str(e), param_hint="'--config'") from None
