@@ -403,6 +403,8 @@ def run_deployment(
             # the history names the previous stage's file and its hash when it is on disk
             # (a stage whose table is not kept has no file: its record stands in the history)
             meta.history[-1]["inputs"] = [_wait(*pending.pop())] if pending else []
+            if not keep_frames and name == processing_stages()[0]:
+                res.track = res.track.iloc[:0]  # the ingest table is summarised and written: let it go
             reports[name] = meta.extra.get(name, {})
             if keep_frames or name == processing_stages()[-1]:
                 frames[name] = df
