@@ -111,7 +111,7 @@ def test_noise_floor_matches_the_noise_reports_velocity_error(noise_report):
     same filter, computed by other code), per UTM axis, within 5 %."""
     nf = noise_floor_from_report(noise_report, cutoff_hz=CUTOFF, order=ORDER, dt_s=1.0)
     for ax in ("easting", "northing"):
-        np.testing.assert_allclose(np.sqrt(nf.cov_vel[ax][0]), noise_report["velocity_error_std_ms"][ax],
+        np.testing.assert_allclose(np.sqrt(nf.cov_vel[ax][0]), noise_report["velocity_error_std_m_s"][ax],
                                    rtol=0.05)
         # filtered position noise: below the raw std, above half of it (most GPS error is slow)
         assert 0.5 * noise_report[f"std_{ax}_m"] < np.sqrt(nf.var_pos[ax]) <= noise_report[f"std_{ax}_m"] * 1.001

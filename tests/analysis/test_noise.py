@@ -464,7 +464,7 @@ def test_deployment_snr_cutoff_where_signal_meets_noise():
     # the reported velocity error uses that cutoff
     ve = eb.velocity_error_std(rep["spectra"]["frequency_hz"], rep["spectra"]["error_psd_easting_m2_hz"],
                                dt_s=1.0, cutoff_hz=rep["cutoff_hz"])
-    np.testing.assert_allclose(rep["velocity_error_std_ms"]["easting"], ve)
+    np.testing.assert_allclose(rep["velocity_error_std_m_s"]["easting"], ve)
 
 
 def test_no_deployment_uses_the_fallback_cutoff():
@@ -473,7 +473,7 @@ def test_no_deployment_uses_the_fallback_cutoff():
                                 params=nz.NoiseParams(fallback_cutoff_hz=0.08))
     assert rep["cutoff_hz"] == 0.08 and rep["cutoff_source"] == "fallback_no_deployment"
     assert "no_deployment" in codes(rep)
-    assert set(rep["velocity_error_std_ms"]) == {"easting", "northing"}
+    assert set(rep["velocity_error_std_m_s"]) == {"easting", "northing"}
 
 
 # ----------------------------------------------------------------------------- real logs
@@ -636,9 +636,9 @@ def test_sample_stationary_spectrum_and_velocity_error_match_truth(sample_report
         # velocity error after the 5th-order zero-phase filter at the reported cutoff
         y = sosfiltfilt(butter(5, rep["cutoff_hz"], fs=1.0, output="sos"), g)
         u = (y[2:] - y[:-2]) / 2.0
-        np.testing.assert_allclose(rep["velocity_error_std_ms"][ax], u[300:-300].std(), rtol=0.03)
+        np.testing.assert_allclose(rep["velocity_error_std_m_s"][ax], u[300:-300].std(), rtol=0.03)
         raw = (g[2:] - g[:-2]) / 2.0
-        np.testing.assert_allclose(rep["velocity_error_std_unfiltered_ms"][ax], raw.std(), rtol=0.02)
+        np.testing.assert_allclose(rep["velocity_error_std_unfiltered_m_s"][ax], raw.std(), rtol=0.02)
 
 
 def test_sample_stationary_allan_deviation_matches_truth(sample_report):
@@ -659,7 +659,7 @@ def test_deployment_below_error_has_no_cutoff():
     rep = nz.analyse_stationary(stat, deployment=dep)
     assert rep["cutoff_hz"] is None and "no_cutoff" in codes(rep)
     assert rep["filter"]["cutoff_hz"] is None
-    assert rep["velocity_error_std_ms"] == rep["velocity_error_std_unfiltered_ms"]
+    assert rep["velocity_error_std_m_s"] == rep["velocity_error_std_unfiltered_m_s"]
 
 
 @settings(max_examples=60, deadline=None)

@@ -18,7 +18,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 #: keys the issue's acceptance checks and the filter/velocity hooks rely on
 REQUIRED = ("n_fixes", "std_easting_m", "std_northing_m", "r95_easting_m", "r95_northing_m", "r95_m",
-            "cep50_m", "drms_m", "twodrms_m", "cutoff_hz", "velocity_error_std_ms")
+            "cep50_m", "drms_m", "twodrms_m", "cutoff_hz", "velocity_error_std_m_s")
 
 
 def _s(body):
@@ -85,8 +85,8 @@ def test_writes_report_and_figures(base_run):
     rep = json.loads((out / "noise.json").read_text())
     for k in REQUIRED:
         assert k in rep, k
-    assert set(rep["velocity_error_std_ms"]) == {"easting", "northing"}
-    assert all(isinstance(v, float) and v > 0 for v in rep["velocity_error_std_ms"].values())
+    assert set(rep["velocity_error_std_m_s"]) == {"easting", "northing"}
+    assert all(isinstance(v, float) and v > 0 for v in rep["velocity_error_std_m_s"].values())
     assert isinstance(rep["cutoff_hz"], float)
     assert rep["n_fixes"] == 1500
     np.testing.assert_allclose([rep["std_easting_m"], rep["std_northing_m"]], [1.0, 1.5], rtol=0.1)

@@ -92,7 +92,7 @@ def test_filter_cutoff_checks_and_auto_from_noise_report(runner, ingested, tmp_p
     r = runner.invoke(cli, ["filter", str(g), "-o", str(tmp_path / "f.parquet"), "--cutoff-hz", "auto"])
     assert r.exit_code == 2 and "--noise-report" in r.output
     noise = tmp_path / "noise.json"
-    noise.write_text(json.dumps({"cutoff_hz": 0.04, "velocity_error_std_ms": {"easting": 0.05, "northing": 0.09}}))
+    noise.write_text(json.dumps({"cutoff_hz": 0.04, "velocity_error_std_m_s": {"easting": 0.05, "northing": 0.09}}))
     f = tmp_path / "f.parquet"
     r = runner.invoke(cli, ["filter", str(g), "-o", str(f), "--cutoff-hz", "auto", "--noise-report", str(noise)])
     assert r.exit_code == 0, r.output

@@ -50,3 +50,13 @@ def test_stage_functions_return_their_report_and_the_chain_result_holds_them():
         assert registry.stage(name).format_report(res.reports[name]).startswith(name)
     np.testing.assert_allclose(res.velocity["u"].median(), 0.25, rtol=1e-9)
     assert res.last is res["velocity"]
+
+
+def test_a_noise_report_of_driftproc_0_1_still_reads(tmp_path):
+    import json
+
+    p = tmp_path / "noise.json"
+    p.write_text(json.dumps({"cutoff_hz": 0.05, "velocity_error_std_ms": {"easting": 0.05, "northing": 0.09}}))
+    rep = chain.read_noise_report(p)
+    assert rep["velocity_error_std_m_s"] == {"easting": 0.05, "northing": 0.09}
+    assert "velocity_error_std_ms" not in rep

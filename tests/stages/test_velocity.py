@@ -82,14 +82,14 @@ def test_never_differences_across_a_gap(track):
 
 def test_local_frame_and_noise_report_columns(track):
     g = fill_gaps(track(50, u=1.0, v=0.0), max_gap_s=10)
-    out, _ = velocity(g, shore_normal_deg=90.0, velocity_error_std_ms={"easting": 0.05, "northing": 0.08})
+    out, _ = velocity(g, shore_normal_deg=90.0, velocity_error_std_m_s={"easting": 0.05, "northing": 0.08})
     # onshore = east: the eastward current is wholly cross-shore, onshore
     np.testing.assert_allclose(out["u_cross"].iloc[1:-1], 1.0, atol=1e-9)
     np.testing.assert_allclose(out["u_long"].iloc[1:-1], 0.0, atol=1e-9)
     assert out["u_err"].iloc[1] == 0.05 and out["v_err"].iloc[1] == 0.08
     assert np.isnan(out["u_err"].iloc[0])
     with pytest.raises(ValueError, match="easting"):
-        velocity(g, velocity_error_std_ms={"east": 1})
+        velocity(g, velocity_error_std_m_s={"east": 1})
 
 
 def test_bad_input(track):

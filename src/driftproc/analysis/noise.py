@@ -956,8 +956,8 @@ def analyse_stationary(
         The report written as ``noise.json`` (arrays as ndarrays): the statistics
         of :func:`position_statistics`, ``quantisation_*_m``, ``spectra``,
         ``fde``, ``snr``, ``cutoff_hz`` and how it was chosen,
-        ``velocity_error_std_ms`` per axis (at ``cutoff_hz``, and tabulated at
-        other cutoffs in ``velocity_error_std_by_cutoff_ms``), ``allan``,
+        ``velocity_error_std_m_s`` per axis (at ``cutoff_hz``, and tabulated at
+        other cutoffs in ``velocity_error_std_by_cutoff_m_s``), ``allan``,
         ``warnings``, ``receivers`` and the ``parameters``.  The deviations (for
         the scatter plot) are under ``"_scatter"``.
     """
@@ -1042,9 +1042,9 @@ def analyse_stationary(
         "threshold": p.threshold,
         "filter": {"type": "butterworth zero-phase (sosfiltfilt)", "order": p.filter_order,
                    "cutoff_hz": cut_for_err, "sampling_interval_s": dt_proc},
-        "velocity_error_std_ms": errs["vel"],
-        "velocity_error_std_unfiltered_ms": errs["vel_raw"],
-        "velocity_error_std_by_cutoff_ms": errs["table"],
+        "velocity_error_std_m_s": errs["vel"],
+        "velocity_error_std_unfiltered_m_s": errs["vel_raw"],
+        "velocity_error_std_by_cutoff_m_s": errs["table"],
         "acceleration_error_std_ms2": errs["acc"],
         "acceleration_error_std_unfiltered_ms2": errs["acc_raw"],
         "position_error_std_filtered_m": errs["pos"],

@@ -47,7 +47,7 @@ def _fmt(v, spec=".3g", unit=""):
 
 def format_report(rep: dict) -> str:
     """Readable text of a noise report."""
-    ve, vv = rep["velocity_error_std_ms"], rep["velocity_error_std_unfiltered_ms"]
+    ve, vv = rep["velocity_error_std_m_s"], rep["velocity_error_std_unfiltered_m_s"]
     lines = [
         "GPS position-error analysis (Johnson & Pattiaratchi 2004, section 4)",
         f"  receivers          {rep['n_receivers']} ({', '.join(rep['receiver_ids'])})",
@@ -168,7 +168,7 @@ def noise(ctx, stationary_logs, output, deployment, threshold, segment_s, confid
 
     STATIONARY_LOG... are raw logs of a receiver left still (any format ingest
     reads) or ingested Parquet stage files.  Writes OUTDIR/noise.json (the
-    cutoff_hz and velocity_error_std_ms that `driftproc filter --cutoff-hz auto`
+    cutoff_hz and velocity_error_std_m_s that `driftproc filter --cutoff-hz auto`
     and `driftproc velocity --noise-report` read), fig8_scatter.png and
     fig9_spectra.png, and prints a report.  Raw logs use the config's [ingest]
     table.

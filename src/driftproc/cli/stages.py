@@ -189,7 +189,7 @@ def filter_cmd(input, output, cutoff_hz, order, min_length_s, settle_tol, noise_
 @click.option("--spike-mad", type=float, default=8.0, show_default=True, callback=nonneg,
               help="Doppler QC: spike threshold in scaled MADs from a 5-sample running median (0: off).")
 @click.option("--noise-report", type=click.Path(exists=True, dir_okay=False), default=None,
-              help="JSON from `driftproc noise`; adds u_err, v_err from its velocity_error_std_ms.")
+              help="JSON from `driftproc noise`; adds u_err, v_err from its velocity_error_std_m_s.")
 @json_opt
 @config_opt
 @overwrite_opt

@@ -66,7 +66,7 @@ def read_noise_report(path) -> dict:
     Returns
     -------
     dict
-        The report; ``cutoff_hz`` (Hz) and ``velocity_error_std_ms``
+        The report; ``cutoff_hz`` (Hz) and ``velocity_error_std_m_s``
         (``{"easting": m/s, "northing": m/s}``) are the keys the chain uses.
     """
     p = Path(path)
@@ -79,6 +79,12 @@ def read_noise_report(path) -> dict:
         raise InputError(f"{p}: cannot read noise report: {e}") from None
     if not isinstance(rep, dict):
         raise InputError(f"{p}: a noise report must be a JSON object")
+    # reports of driftproc 0.1 spelled metres per second `_ms`
+    for old, new in (("velocity_error_std_ms", "velocity_error_std_m_s"),
+                     ("velocity_error_std_by_cutoff_ms", "velocity_error_std_by_cutoff_m_s"),
+                     ("velocity_error_std_unfiltered_ms", "velocity_error_std_unfiltered_m_s")):
+        if old in rep and new not in rep:
+            rep[new] = rep.pop(old)
     return rep
 
 
@@ -120,10 +126,10 @@ def _resolve(stage: str, params: dict | None, meta: StageMeta | None, where: str
         kw["filter_cutoff_hz"] = _filter_cutoff(meta)
         kw["filter_order"] = _filter_order(meta)
     if stage == "velocity" and noise is not None:
-        if "velocity_error_std_ms" not in noise:
-            raise InputError(f"{full['noise_report']}: noise report has no 'velocity_error_std_ms'")
-        kw["velocity_error_std_ms"] = velocity_errors_for_cutoff(noise, _filter_cutoff(meta))
-        full["velocity_error_std_ms_used"] = kw["velocity_error_std_ms"]
+        if "velocity_error_std_m_s" not in noise:
+            raise InputError(f"{full['noise_report']}: noise report has no 'velocity_error_std_m_s'")
+        kw["velocity_error_std_m_s"] = velocity_errors_for_cutoff(noise, _filter_cutoff(meta))
+        full["velocity_error_std_ms_used"] = kw["velocity_error_std_m_s"]
     return full, kw
 
 
@@ -154,14 +160,14 @@ def _filter_order(meta: StageMeta | None) -> int:
 def velocity_errors_for_cutoff(noise: dict, cutoff_hz: float | None) -> dict:
     """Velocity error std (m/s) per axis from a noise report, for the cutoff actually used.
 
-    The report's ``velocity_error_std_ms`` holds for the cutoff of its ``filter``
+    The report's ``velocity_error_std_m_s`` holds for the cutoff of its ``filter``
     record; when the track was filtered at another cutoff, the value is
     interpolated (linearly in log cutoff) in the report's
-    ``velocity_error_std_by_cutoff_ms`` table when that covers it.
+    ``velocity_error_std_by_cutoff_m_s`` table when that covers it.
 
-    >>> rep = {"velocity_error_std_ms": {"easting": 0.05, "northing": 0.08},
+    >>> rep = {"velocity_error_std_m_s": {"easting": 0.05, "northing": 0.08},
     ...        "filter": {"cutoff_hz": 0.05},
-    ...        "velocity_error_std_by_cutoff_ms": {"cutoff_hz": [0.02, 0.05, 0.1],
+    ...        "velocity_error_std_by_cutoff_m_s": {"cutoff_hz": [0.02, 0.05, 0.1],
     ...            "easting": [0.02, 0.05, 0.1], "northing": [0.03, 0.08, 0.2]}}
     >>> velocity_errors_for_cutoff(rep, 0.05)
     {'easting': 0.05, 'northing': 0.08}
@@ -172,11 +178,11 @@ def velocity_errors_for_cutoff(noise: dict, cutoff_hz: float | None) -> dict:
 
     import numpy as np
 
-    base = noise["velocity_error_std_ms"]
+    base = noise["velocity_error_std_m_s"]
     rep_fc = (noise.get("filter") or {}).get("cutoff_hz")
     if cutoff_hz is None or rep_fc is None or abs(float(rep_fc) - cutoff_hz) <= 1e-9 * cutoff_hz:
         return base
-    table = noise.get("velocity_error_std_by_cutoff_ms") or {}
+    table = noise.get("velocity_error_std_by_cutoff_m_s") or {}
     fcs = np.asarray(table.get("cutoff_hz", []), dtype=float)
     if fcs.size >= 2 and fcs.min() <= cutoff_hz <= fcs.max():
         lf = np.log(fcs)

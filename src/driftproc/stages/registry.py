@@ -88,7 +88,7 @@ STAGES: tuple[Stage, ...] = (
           f"{_F}:format_filter_report", extra_params=("noise_report",)),
     Stage("velocity", "driftproc velocity", "velocity.parquet", "driftproc.stages.velocity:velocity", "filter",
           f"{_F}:format_velocity_report", extra_params=("noise_report",),
-          from_meta=("shore_normal_deg", "velocity_error_std_ms", "filter_cutoff_hz", "filter_order")),
+          from_meta=("shore_normal_deg", "velocity_error_std_m_s", "filter_cutoff_hz", "filter_order")),
 )
 
 _BY_NAME = {s.name: s for s in STAGES}

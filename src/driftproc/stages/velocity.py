@@ -465,7 +465,7 @@ def velocity(
     max_speed_m_s: float = 5.0,
     spike_mad: float = 8.0,
     shore_normal_deg: float | None = None,
-    velocity_error_std_ms: dict | None = None,
+    velocity_error_std_m_s: dict | None = None,
     filter_cutoff_hz: float | None = None,
     filter_order: int = 5,
 ) -> tuple[pd.DataFrame, dict]:
@@ -495,7 +495,7 @@ def velocity(
         Onshore bearing of the local frame, degrees clockwise from north; when
         given, ``u_cross`` (positive onshore) and ``u_long`` are added
         (:func:`driftproc.stages.frame.velocity_to_local`).
-    velocity_error_std_ms : dict, optional
+    velocity_error_std_m_s : dict, optional
         ``{"easting": s_e, "northing": s_n}``, 1-sigma velocity errors in m/s
         from a noise report; adds constant ``u_err`` and ``v_err`` columns
         (NaN where ``u`` is NaN).
@@ -616,14 +616,14 @@ def velocity(
     if shore_normal_deg is not None:
         out["u_cross"], out["u_long"] = velocity_to_local(uv[:, 0], uv[:, 1],
                                                           shore_normal_deg=shore_normal_deg)
-    if velocity_error_std_ms is not None:
+    if velocity_error_std_m_s is not None:
         try:
-            se = float(velocity_error_std_ms["easting"])
-            sn = float(velocity_error_std_ms["northing"])
+            se = float(velocity_error_std_m_s["easting"])
+            sn = float(velocity_error_std_m_s["northing"])
         except (KeyError, TypeError, ValueError):
             raise ValueError(
-                "velocity_error_std_ms must be a dict with numeric 'easting' and 'northing' "
-                f"(m/s), got {velocity_error_std_ms!r}"
+                "velocity_error_std_m_s must be a dict with numeric 'easting' and 'northing' "
+                f"(m/s), got {velocity_error_std_m_s!r}"
             ) from None
         ok = np.isfinite(uv[:, 0])
         out["u_err"] = np.where(ok, se, np.nan)
