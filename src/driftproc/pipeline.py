@@ -38,7 +38,7 @@ from driftproc.stages.registry import STAGES, processing_stages
 from driftproc.stages.registry import stage as stage_spec
 
 __all__ = ["run_deployment", "RunResult", "RUN_TABLES", "INCOMPLETE_MARKER", "output_names",
-           "resolve_config", "drifter_summary", "ingest_summary", "format_summary"]
+           "resolve_config", "drifter_summary", "ingest_summary", "format_summary", "format_windows"]
 
 log = logging.getLogger(__name__)
 
@@ -243,6 +243,30 @@ def format_summary(summary: dict) -> str:
     ])
 
 
+def format_windows(summary: dict) -> str:
+    """The in-water windows of a run and what was cut, as text (stdout of ``driftproc run``)."""
+    from driftproc.textfmt import format_table
+
+    mode = summary.get("windows_mode")
+    src = f"sheet {summary['deployment_sheet']}" if summary.get("deployment_sheet") else f"window {mode}"
+    lines = [f"in-water windows ({src}):"]
+    if summary.get("windows"):
+        lines.append(format_table(["drifter", "start", "end", "source"],
+                                  [[w["drifter"], w["start"], w["end"], w.get("source", "")]
+                                   for w in summary["windows"]], align="<<<<"))
+    cuts = summary.get("cuts") or []
+    if cuts:
+        lines.append(f"cut ({len(cuts)}):")
+        lines.append(format_table(["drifter", "start", "end", "kind", "why"],
+                                  [[c["drifter"], c["start"], c["end"], c["kind"], c["why"]] for c in cuts],
+                                  align="<<<<<"))
+    if summary.get("spikes"):
+        lines.append(f"position spikes rejected: {sum(int(s.get('fixes', 1)) for s in summary['spikes'])} fix(es) "
+                     f"in {len(summary['spikes'])} spike(s)")
+    return "\n".join(lines) + "\n"
+
+
+
 # ----------------------------------------------------------------------------- the run
 def _usable(track) -> int:
     """Number of fixes in an ingest table that QC did not reject."""
@@ -422,6 +446,8 @@ def run_deployment(
             step(name)
         summary = _summary(paths, out, res, ing_sum, reports, frames["velocity"], meta, keep_stages)
         text = format_summary(summary)
+        if summary.get("windows_mode"):  # the windows used and every cut, above the table
+            text = format_windows(summary) + "\n" + text
         try:
             atomic_write(out / "summary.txt", lambda f: f.write((text + "\n").encode()))
         except DriftprocError as e:

@@ -49,29 +49,6 @@ def ingest_overrides(cfg: dict, **flags) -> dict:
     return table_overrides(cfg, "ingest", **flags)
 
 
-def format_windows(summary: dict) -> str:
-    """The in-water windows of a run and what was cut, as text (stdout of ``driftproc run``)."""
-    from driftproc.textfmt import format_table
-
-    mode = summary.get("windows_mode")
-    src = f"sheet {summary['deployment_sheet']}" if summary.get("deployment_sheet") else f"window {mode}"
-    lines = [f"in-water windows ({src}):"]
-    if summary.get("windows"):
-        lines.append(format_table(["drifter", "start", "end", "source"],
-                                  [[w["drifter"], w["start"], w["end"], w.get("source", "")]
-                                   for w in summary["windows"]], align="<<<<"))
-    cuts = summary.get("cuts") or []
-    if cuts:
-        lines.append(f"cut ({len(cuts)}):")
-        lines.append(format_table(["drifter", "start", "end", "kind", "why"],
-                                  [[c["drifter"], c["start"], c["end"], c["kind"], c["why"]] for c in cuts],
-                                  align="<<<<<"))
-    if summary.get("spikes"):
-        lines.append(f"position spikes rejected: {sum(int(s.get('fixes', 1)) for s in summary['spikes'])} fix(es) "
-                     f"in {len(summary['spikes'])} spike(s)")
-    return "\n".join(lines) + "\n"
-
-
 class _Progress:
     """A tqdm bar over the run's steps, on a terminal only."""
 
@@ -147,8 +124,6 @@ def run(ctx, inputs, output, format, deployments, window, figure, local_frame, v
         raise
     finally:
         bar.close()
-    if res.summary.get("windows_mode"):
-        click.echo(format_windows(res.summary))
     click.echo(res.text)
     click.echo(f"wrote {len(output_names(figure, keep_stages))} files to {res.outdir}/")
     if res.unreadable:
