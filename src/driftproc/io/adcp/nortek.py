@@ -330,22 +330,6 @@ def _orientation_bits(status: pd.Series) -> np.ndarray:
     return (v & 1) == 1
 
 
-def _parse_times(values) -> np.ndarray:
-    t = pd.to_datetime(pd.Series(values), utc=True)
-    return t.dt.tz_convert("UTC").dt.tz_localize(None).to_numpy().astype("datetime64[ns]")
-
-
-def _apply_bad_intervals(time: np.ndarray, bad_intervals) -> np.ndarray:
-    """Boolean mask of records inside any [start, end] interval (UTC)."""
-    bad = np.zeros(time.shape[0], dtype=bool)
-    for iv in bad_intervals or ():
-        if len(iv) != 2:
-            raise ValueError(f"a bad interval needs a start and an end, got {iv!r}")
-        a, b = _parse_times(list(iv))
-        bad |= (time >= a) & (time <= b)
-    return bad
-
-
 def read_nortek(
     path: str | os.PathLike,
     *,
