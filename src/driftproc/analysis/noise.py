@@ -38,8 +38,8 @@ probability 1e-15: only blunders go.
 
 References
 ----------
-Johnson, D. and Pattiaratchi, C. (2004). Transient rip currents and nearshore
-circulation on a swell-dominated beach. *Coastal Engineering* 51, 455-471.
+Johnson, D. and Pattiaratchi, C. (2004). Application, modelling and validation of
+surfzone drifters. *Coastal Engineering* 51, 455-471.
 
 Percival, D. B. and Walden, A. T. (1993). *Spectral Analysis for Physical
 Applications*. Cambridge University Press, section 6.17 (Welch's estimator,
