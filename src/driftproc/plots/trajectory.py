@@ -142,6 +142,39 @@ def _label_starts(ax, starts, data_xy, fontsize: float = 8.0) -> None:
                     bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
 
 
+#: line pieces drawn at most: a figure a few hundred pixels wide shows no more (1e6 pieces cost
+#: seconds and 100 MB in matplotlib); longer tracks are drawn through every k-th sample
+MAX_LINE_PIECES = 50_000
+
+
+def _line_pieces(same: np.ndarray, *, max_pieces: int) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end rows of the line pieces to draw.
+
+    ``same[j]`` says row ``j`` joins row ``j - 1`` (same drifter and segment, both finite).  Up to
+    ``max_pieces`` joins every pair is a piece; above, each run of joined rows is drawn through
+    every k-th row, its first and its last, never across a break.
+
+    >>> a, b = _line_pieces(np.array([False, True, True, False, True]), max_pieces=10)
+    >>> a.tolist(), b.tolist()
+    ([0, 1, 3], [1, 2, 4])
+    >>> a, b = _line_pieces(np.array([False] + [True] * 9), max_pieces=3)
+    >>> a.tolist(), b.tolist()
+    ([0, 3, 6], [3, 6, 9])
+    """
+    j = np.flatnonzero(same)
+    if j.size <= max_pieces:
+        return j - 1, j
+    k = int(np.ceil(j.size / max_pieces))
+    n = same.size
+    run = np.cumsum(~same)  # run id of each row
+    first = np.flatnonzero(~same)
+    pos = np.arange(n) - first[run - 1]  # position of a row inside its run
+    last = np.r_[~same[1:], True]
+    keep = np.flatnonzero((pos % k == 0) | last)
+    joined = run[keep[1:]] == run[keep[:-1]]
+    return keep[:-1][joined], keep[1:][joined]
+
+
 def plot_trajectories(
     df: pd.DataFrame,
     *,
@@ -230,9 +263,9 @@ def plot_trajectories(
     same = np.zeros(len(df), bool)
     if len(df) > 1:
         same[1:] = (codes[1:] == codes[:-1]) & (seg[1:] == seg[:-1]) & ok[1:] & ok[:-1] & (seg[1:] >= 0)
-    i = np.flatnonzero(same)
-    pts = np.stack([np.column_stack([X[i - 1], Y[i - 1]]), np.column_stack([X[i], Y[i]])], axis=1)
-    col = np.nan_to_num(0.5 * (sp[i - 1] + sp[i]), nan=0.0)
+    a, b = _line_pieces(same, max_pieces=MAX_LINE_PIECES)
+    pts = np.stack([np.column_stack([X[a], Y[a]]), np.column_stack([X[b], Y[b]])], axis=1)
+    col = np.nan_to_num(0.5 * (sp[a] + sp[b]), nan=0.0)
     if vmax_ms is None:
         fin = sp[np.isfinite(sp)]
         vmax_ms = float(np.percentile(fin, 99)) if fin.size else 1.0
