@@ -174,6 +174,33 @@ def _parse_tod(buf, a, b):
     return ((hh * 60 + mm) * 60 + ss) * NS_PER_S + frac, True
 
 
+@_kernel(inline="always")
+def _signed_degrees(deg, mins, h, is_lat):
+    """Degrees and minutes + hemisphere byte (N S E W) -> signed degrees, range-checked; (nan, False) if bad."""
+    if mins >= 60.0:
+        return np.nan, False
+    v = deg + mins / 60.0
+    if is_lat:
+        if h == 78:  # N
+            pass
+        elif h == 83:  # S
+            v = -v
+        else:
+            return np.nan, False
+        if v > 90.0 or v < -90.0:
+            return np.nan, False
+    else:
+        if h == 69:  # E
+            pass
+        elif h == 87:  # W
+            v = -v
+        else:
+            return np.nan, False
+        if v > 180.0 or v < -180.0:
+            return np.nan, False
+    return v, True
+
+
 @_kernel(name="_parse_coord")
 def _parse_coord_loop(buf, a, b, ha, hb, is_lat):
     """(d)ddmm.mmmm + hemisphere -> signed degrees; (nan, True) when empty."""
@@ -205,28 +232,7 @@ def _parse_coord_loop(buf, a, b, ha, hb, is_lat):
             i += 1
     deg = ip // 100
     mins = (ip % 100) + fr / scale
-    if mins >= 60.0:
-        return np.nan, False
-    v = deg + mins / 60.0
-    if is_lat:
-        if h == 78:  # N
-            pass
-        elif h == 83:  # S
-            v = -v
-        else:
-            return np.nan, False
-        if v > 90.0 or v < -90.0:
-            return np.nan, False
-    else:
-        if h == 69:  # E
-            pass
-        elif h == 87:  # W
-            v = -v
-        else:
-            return np.nan, False
-        if v > 180.0 or v < -180.0:
-            return np.nan, False
-    return v, True
+    return _signed_degrees(deg, mins, h, is_lat)
 
 
 @_kernel()
@@ -323,29 +329,7 @@ def _parse_coord_py(buf, a, b, ha, hb, is_lat):
     fr = float(int(frs)) if frs else 0.0
     deg = ip // 100
     mins = (ip % 100) + fr / _POW10[len(frs)]
-    if mins >= 60.0:
-        return np.nan, False
-    v = deg + mins / 60.0
-    h = buf[ha]
-    if is_lat:
-        if h == 78:  # N
-            pass
-        elif h == 83:  # S
-            v = -v
-        else:
-            return np.nan, False
-        if v > 90.0 or v < -90.0:
-            return np.nan, False
-    else:
-        if h == 69:  # E
-            pass
-        elif h == 87:  # W
-            v = -v
-        else:
-            return np.nan, False
-        if v > 180.0 or v < -180.0:
-            return np.nan, False
-    return v, True
+    return _signed_degrees(deg, mins, buf[ha], is_lat)
 
 
 _parse_num = _parse_num_py
