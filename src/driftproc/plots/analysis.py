@@ -11,28 +11,13 @@ from pathlib import Path
 
 import numpy as np
 
+from driftproc.plots._mpl import pyplot, write_figure
+
 __all__ = ["plot_grid", "plot_dispersion", "plot_relative", "plot_exits"]
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _save(fig, path, dpi=110):
-    from driftproc.io.stagefile import atomic_write
-
-    plt = _pyplot()
-    path = Path(path)
-    try:
-        atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=dpi))
-    finally:
-        plt.close(fig)
-    return path
+    return write_figure(fig, path, dpi=dpi)
 
 
 def plot_grid(res, path: str | os.PathLike, *, tracks=None, max_track_points: int = 20000) -> Path:
@@ -46,7 +31,7 @@ def plot_grid(res, path: str | os.PathLike, *, tracks=None, max_track_points: in
     tracks : tuple of ndarray, optional
         ``(X, Y)`` sample positions in the grid's frame, drawn thinly underneath.
     """
-    plt = _pyplot()
+    plt = pyplot()
     b = res.summary["bin_m"]
     wx = float(np.ptp(res.x)) + b
     wy = float(np.ptp(res.y)) + b
@@ -96,7 +81,7 @@ def plot_grid(res, path: str | os.PathLike, *, tracks=None, max_track_points: in
 
 def plot_dispersion(d: dict, path: str | os.PathLike) -> Path:
     """Absolute dispersion D^2, K(tau) and the velocity autocorrelation per component."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axs = plt.subplots(1, 3, figsize=(13, 4))
     for comp, e in d["absolute"].items():
         lag = np.asarray(e.get("lag_s", []), dtype=float)
@@ -130,7 +115,7 @@ def plot_dispersion(d: dict, path: str | os.PathLike) -> Path:
 
 def plot_relative(d: dict, path: str | os.PathLike) -> Path:
     """Pair dispersion by initial-separation class, and the FSLE."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axs = plt.subplots(1, 2, figsize=(11, 4.2))
     rel = d["relative"]
     for lab, e in rel["classes"].items():
@@ -159,7 +144,7 @@ def plot_relative(d: dict, path: str | os.PathLike) -> Path:
 
 def plot_exits(d: dict, path: str | os.PathLike, *, tracks=None, edge=None, max_track_points: int = 40000) -> Path:
     """Retention curve with its band, and the tracks with the surfzone edge."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axs = plt.subplots(1, 2, figsize=(12, 4.5))
     r = d["retention"]
     t = np.asarray(r["time_s"], float) / 3600.0

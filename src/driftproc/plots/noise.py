@@ -12,16 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from driftproc.plots._mpl import pyplot, write_figure
+
 __all__ = ["plot_scatter", "plot_spectra", "plot_doppler"]
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _pos(x):
@@ -31,11 +24,7 @@ def _pos(x):
 
 
 def _save(fig, path, dpi):
-    from driftproc.io.stagefile import atomic_write
-
-    path = Path(path)
-    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=dpi))
-    return path
+    return write_figure(fig, path, close=False, dpi=dpi)
 
 
 def plot_scatter(report: dict, path: str | os.PathLike, *, dpi: int = 100, max_points: int = 20000) -> Path:
@@ -54,7 +43,7 @@ def plot_scatter(report: dict, path: str | os.PathLike, *, dpi: int = 100, max_p
     max_points : int
         At most this many fixes are drawn (evenly subsampled).
     """
-    plt = _pyplot()
+    plt = pyplot()
     sc = report["_scatter"]
     e, n, rid = np.asarray(sc["easting_m"]), np.asarray(sc["northing_m"]), np.asarray(sc["receiver"])
     step = max(1, int(np.ceil(e.size / max_points)))
@@ -101,7 +90,7 @@ def plot_spectra(report: dict, path: str | os.PathLike, *, dpi: int = 100) -> Pa
     """
     from driftproc.analysis.error_budget import butterworth_zero_phase_power
 
-    plt = _pyplot()
+    plt = pyplot()
     sp = report["spectra"]
     f = np.asarray(sp["frequency_hz"], dtype=float)
     fig, (a, b) = plt.subplots(2, 1, figsize=(6.4, 7.6), sharex=True)
@@ -185,7 +174,7 @@ def plot_doppler(report: dict, path: str | os.PathLike, *, dpi: int = 100) -> Pa
     path : path
         PNG to write (atomically).
     """
-    plt = _pyplot()
+    plt = pyplot()
     dp = report["doppler"]
     sp = dp["spectra"]
     f = np.asarray(sp["frequency_hz"], dtype=float)

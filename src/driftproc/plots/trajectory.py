@@ -345,16 +345,6 @@ def save_trajectory_figure(df: pd.DataFrame, path, **kwargs):
         ``spikes``, ``frame``, ``crs_epsg``, ``title``, ...).
 
     """
-    import matplotlib
+    from driftproc.plots._mpl import write_figure
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    from driftproc.io.stagefile import atomic_write
-
-    fig = plot_trajectories(df, **kwargs)
-    try:
-        atomic_write(path, lambda f: fig.savefig(f, format="png", bbox_inches="tight"))
-    finally:
-        plt.close(fig)
-    return path
+    return write_figure(plot_trajectories(df, **kwargs), path, bbox_inches="tight")

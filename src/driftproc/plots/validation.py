@@ -49,7 +49,6 @@ def plot_validation(pairs: pd.DataFrame, stats: dict, path: str | os.PathLike, *
     import matplotlib
 
     matplotlib.use("Agg", force=False)
-    from pathlib import Path
 
     import matplotlib.pyplot as plt
 
@@ -101,9 +100,6 @@ def plot_validation(pairs: pd.DataFrame, stats: dict, path: str | os.PathLike, *
         ax.set_title(title)
     # outside the axes, so no pair is hidden behind it
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=7, frameon=False)
-    from driftproc.io.stagefile import atomic_write
+    from driftproc.plots._mpl import write_figure
 
-    try:
-        return atomic_write(Path(path), lambda f: fig.savefig(f, format="png", dpi=dpi))
-    finally:
-        plt.close(fig)
+    return write_figure(fig, path, dpi=dpi)

@@ -31,13 +31,9 @@ def plot_wave_spectra(spectra: list, path: str | os.PathLike, *, dpi: int = 100,
     -------
     Path
     """
-    import matplotlib
+    from driftproc.plots._mpl import pyplot, write_figure
 
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    from driftproc.io.stagefile import atomic_write
-
+    plt = pyplot()
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 7), sharex=True, height_ratios=[2, 1])
     step = max(1, int(np.ceil(len(spectra) / max_lines)))
     for s in spectra[::step]:
@@ -65,7 +61,4 @@ def plot_wave_spectra(spectra: list, path: str | os.PathLike, *, dpi: int = 100,
     ax2.set_ylim(-1.05, 1.05)
     ax2.set_xlabel("frequency (Hz)")
     fig.tight_layout()
-    path = Path(path)
-    atomic_write(path, lambda fobj: fig.savefig(fobj, format="png", dpi=dpi))
-    plt.close(fig)
-    return path
+    return write_figure(fig, path, dpi=dpi)

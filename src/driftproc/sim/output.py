@@ -7,7 +7,6 @@ driftproc version), like the pipeline's stage files.
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 
@@ -80,13 +79,11 @@ def write_csv(df: pd.DataFrame, path, *, overwrite: bool = False) -> Path:
 
 
 def save_figure(fig, path, *, overwrite: bool = False, dpi: int = 80, fmt: str | None = None) -> Path:
-    """Save a matplotlib figure atomically and close it."""
-    import matplotlib.pyplot as plt
-
-    from driftproc.io.stagefile import atomic_write, check_output_path
+    """Save a matplotlib figure atomically (refused if it exists without ``overwrite``) and close it."""
+    from driftproc.io.stagefile import check_output_path
+    from driftproc.plots._mpl import write_figure
 
     path = check_output_path(path, overwrite)
-    buf = io.BytesIO()
-    fig.savefig(buf, dpi=dpi, format=fmt or path.suffix.lstrip(".") or "png")
-    plt.close(fig)
-    return atomic_write(path, lambda f: f.write(buf.getvalue()))
+    if fmt:
+        return write_figure(fig, path, dpi=dpi, format=fmt)
+    return write_figure(fig, path, dpi=dpi)

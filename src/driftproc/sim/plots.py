@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from driftproc.plots._mpl import write_figure
+
 __all__ = ["plot_fig7", "plot_sensitivity", "plot_snapshots", "animate_runs", "RunView"]
 
 _PARACHUTE_STYLE = {0: ("0.6", "--"), 1: ("tab:blue", "-"), 2: ("tab:orange", "-"), 3: ("tab:green", "-")}
@@ -92,8 +94,8 @@ def plot_fig7(results: pd.DataFrame, *, path=None, dpi: int = 80, show_receiver_
     fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.975), ncol=max(1, len(labels)),
                fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0, 1, 0.94))
-    if path is not None:
-        fig.savefig(path, dpi=dpi)
+    if path is not None:  # atomically: an interrupted sweep leaves no partial figure
+        write_figure(fig, path, close=False, dpi=dpi)
     return fig
 
 
@@ -267,8 +269,8 @@ def plot_snapshots(views: list[RunView], times, *, path=None, dpi: int = 80, hal
             _draw(axes[i, j], v, t, half_window_m=hw)
         axes[0, j].set_title(v.label, fontsize=8)
     fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=dpi)
+    if path is not None:  # atomically: an interrupted sweep leaves no partial figure
+        write_figure(fig, path, close=False, dpi=dpi)
     return fig
 
 
