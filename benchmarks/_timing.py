@@ -72,3 +72,42 @@ def driftproc_cmd() -> list[str]:
 def load() -> str:
     a = os.getloadavg()
     return f"load average {a[0]:.1f} (1 min) {a[1]:.1f} (5 min) on {os.cpu_count()} cores"
+
+
+def pynmea2_track(path: Path, max_lines: int | None = None):
+    """The naive scripts' parse: pynmea2 line by line, GGA + RMC of one second merged, into pandas.
+
+    What a scientist writes first (the baseline of ``bench_small.py`` and ``bench_run.py``):
+    fixes with quality > 0 and a date, sorted, one per time.  Returns ``(table, lines read)``.
+    """
+    import datetime as dt
+
+    import pandas as pd
+    import pynmea2
+
+    rows, pending, n = [], {}, 0
+    with open(path, encoding="ascii", errors="replace") as f:
+        for line in f:
+            n += 1
+            if max_lines is not None and n > max_lines:
+                break
+            try:
+                msg = pynmea2.parse(line.strip(), check=True)
+            except (pynmea2.ParseError, ValueError, AttributeError, TypeError):
+                continue
+            try:
+                if isinstance(msg, pynmea2.types.talker.GGA):
+                    if int(msg.gps_qual or 0) > 0 and msg.lat:
+                        pending = {"tod": msg.timestamp, "lat": msg.latitude, "lon": msg.longitude,
+                                   "q": int(msg.gps_qual), "sats": int(msg.num_sats or 0),
+                                   "hdop": float(msg.horizontal_dil or "nan")}
+                elif isinstance(msg, pynmea2.types.talker.RMC):
+                    if pending and msg.timestamp == pending["tod"] and msg.datestamp is not None:
+                        pending["time"] = dt.datetime.combine(msg.datestamp, msg.timestamp)
+                        rows.append(pending)
+                    pending = {}
+            except (ValueError, TypeError, AttributeError):
+                continue
+    df = pd.DataFrame(rows)
+    df["time"] = pd.to_datetime(df["time"], utc=True)
+    return df.drop(columns="tod").drop_duplicates("time").sort_values("time").reset_index(drop=True), n

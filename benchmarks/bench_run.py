@@ -34,7 +34,6 @@ Run::
 from __future__ import annotations
 
 import argparse
-import datetime as dt
 import os
 import shutil
 import sys
@@ -69,41 +68,15 @@ def baseline(path: Path, out: Path, max_lines: int | None) -> dict:
     """The straightforward script: pynmea2, pandas, scipy; returns step times (s)."""
     import numpy as np
     import pandas as pd
-    import pynmea2
     import pyproj
     from scipy import signal
 
     times = {}
     c_start = time.process_time()
     t0 = time.perf_counter()
-    rows = []
-    pending = {}
-    n = 0
-    with open(path, encoding="ascii", errors="replace") as f:
-        for line in f:
-            n += 1
-            if max_lines is not None and n > max_lines:
-                break
-            try:
-                msg = pynmea2.parse(line.strip(), check=True)
-            except (pynmea2.ParseError, ValueError, AttributeError, TypeError):
-                continue
-            try:
-                if isinstance(msg, pynmea2.types.talker.GGA):
-                    if int(msg.gps_qual or 0) > 0 and msg.lat:
-                        pending = {"tod": msg.timestamp, "lat": msg.latitude, "lon": msg.longitude,
-                                   "q": int(msg.gps_qual), "sats": int(msg.num_sats or 0),
-                                   "hdop": float(msg.horizontal_dil or "nan")}
-                elif isinstance(msg, pynmea2.types.talker.RMC):
-                    if pending and msg.timestamp == pending["tod"] and msg.datestamp is not None:
-                        pending["time"] = dt.datetime.combine(msg.datestamp, msg.timestamp)
-                        rows.append(pending)
-                    pending = {}
-            except (ValueError, TypeError, AttributeError):
-                continue
-    df = pd.DataFrame(rows)
-    df["time"] = pd.to_datetime(df["time"], utc=True)
-    df = df.drop(columns="tod").drop_duplicates("time").sort_values("time").reset_index(drop=True)
+    from _timing import pynmea2_track
+
+    df, n = pynmea2_track(path, max_lines)
     tr = pyproj.Transformer.from_crs(4326, 32750, always_xy=True)
     df["easting"], df["northing"] = tr.transform(df["lon"].to_numpy(), df["lat"].to_numpy())
     df.to_parquet(out / "ingest.parquet")

@@ -49,35 +49,12 @@ def make_file(n_epochs: int) -> Path:
 # ----------------------------------------------------------------------------- the naive scripts
 def naive_ingest(path: Path, out: Path):
     """pynmea2 line by line -> pandas -> pyproj UTM -> Parquet; returns the table."""
-    import datetime as dt
 
-    import pandas as pd
-    import pynmea2
     import pyproj
 
-    rows, pending = [], {}
-    with open(path, encoding="ascii", errors="replace") as f:
-        for line in f:
-            try:
-                msg = pynmea2.parse(line.strip(), check=True)
-            except (pynmea2.ParseError, ValueError, AttributeError, TypeError):
-                continue
-            try:
-                if isinstance(msg, pynmea2.types.talker.GGA):
-                    if int(msg.gps_qual or 0) > 0 and msg.lat:
-                        pending = {"tod": msg.timestamp, "lat": msg.latitude, "lon": msg.longitude,
-                                   "q": int(msg.gps_qual), "sats": int(msg.num_sats or 0),
-                                   "hdop": float(msg.horizontal_dil or "nan")}
-                elif isinstance(msg, pynmea2.types.talker.RMC):
-                    if pending and msg.timestamp == pending["tod"] and msg.datestamp is not None:
-                        pending["time"] = dt.datetime.combine(msg.datestamp, msg.timestamp)
-                        rows.append(pending)
-                    pending = {}
-            except (ValueError, TypeError, AttributeError):
-                continue
-    df = pd.DataFrame(rows)
-    df["time"] = pd.to_datetime(df["time"], utc=True)
-    df = df.drop(columns="tod").drop_duplicates("time").sort_values("time").reset_index(drop=True)
+    from _timing import pynmea2_track
+
+    df, _ = pynmea2_track(path)
     zone = int((df["lon"].median() + 180) // 6) + 1
     epsg = (32700 if df["lat"].median() < 0 else 32600) + zone
     tr = pyproj.Transformer.from_crs(4326, epsg, always_xy=True)
