@@ -55,6 +55,18 @@ def test_waves_writes_csv_json_and_figure(gaps_file, tmp_path):
     assert res.exit_code == 1 and "--overwrite" in res.output
 
 
+def test_waves_reads_a_raw_log_as_ingest_and_gaps_would(gaps_file, tmp_path):
+    gp, _ = gaps_file
+    log = sorted((gp.parent / "logs").iterdir())[0]
+    args = ["--depth-m", "6", "--burst-s", "1024", "--shore-normal-deg", "70"]
+    r = CliRunner()
+    assert r.invoke(cli, ["waves", str(log), "-o", str(tmp_path / "raw"), *args]).exit_code == 0
+    assert r.invoke(cli, ["waves", str(gp), "-o", str(tmp_path / "staged"), *args]).exit_code == 0
+    raw = pd.read_csv(tmp_path / "raw" / "waves.csv")
+    staged = pd.read_csv(tmp_path / "staged" / "waves.csv")
+    pd.testing.assert_frame_equal(raw, staged[staged.drifter == raw.drifter.iloc[0]].reset_index(drop=True))
+
+
 def test_waves_errors_are_one_line_and_write_nothing(gaps_file, tmp_path):
     from driftproc.io.stagefile import read_stage, write_stage
 

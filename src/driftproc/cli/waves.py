@@ -37,6 +37,25 @@ def format_table(bursts) -> str:
                    "quality"], rows, align="<<>>>>>><")
 
 
+def _track(path):
+    """The gridded track of ``path``: a stage file past gaps as it is, or a raw log through ingest and gaps."""
+    from driftproc.io.stagefile import read_stage
+
+    with open(path, "rb") as f:
+        is_parquet = f.read(4) == b"PAR1"
+    if is_parquet:
+        return read_stage(path, requires="gaps")
+    from driftproc.stages.chain import process
+    from driftproc.stages.ingest import ingest
+
+    res = ingest([path])
+    for p, msg in res.errors:
+        log.error("%s: %s", p, msg)
+    res.require_usable()
+    out = process(res.track, meta=res.meta, stages=("gaps",))
+    return out["gaps"], out.meta["gaps"]
+
+
 @click.command(name="waves")
 @click.argument("input", type=click.Path(exists=True, dir_okay=False))
 @click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
@@ -73,8 +92,10 @@ def waves(input, output, depth_m, deep_water, source, vertical, burst_s, window_
           max_filled_fraction, shore_normal_deg, config, overwrite):
     """Wave height, periods and direction per drifter and burst (SWIFT GPSwaves method).
 
-    INPUT is the output of `driftproc gaps` (or surfing, filter, velocity) with
-    the receiver's Doppler velocity (RMC speed/course or UBX velN/velE).  Writes
+    INPUT is a raw log (ingested and put on its time grid here, as `driftproc
+    ingest` and `driftproc gaps` would with their defaults) or the output of
+    `driftproc gaps` (or surfing, filter, velocity), with the receiver's Doppler
+    velocity (RMC speed/course or UBX velN/velE).  Writes
     OUTDIR/waves.csv, waves.json (with the spectra) and wave_spectra.png.
     """
     from driftproc.analysis.waves import waves_from_track
@@ -84,7 +105,6 @@ def waves(input, output, depth_m, deep_water, source, vertical, burst_s, window_
         check_output_path,
         jsonable,
         provenance_record,
-        read_stage,
     )
     from driftproc.plots.waves import plot_wave_spectra
 
@@ -98,7 +118,7 @@ def waves(input, output, depth_m, deep_water, source, vertical, burst_s, window_
     if outdir.exists():  # check_output_path creates a missing folder; nothing is made before the analysis
         for t in targets:
             check_output_path(t, overwrite, [input])
-    df, meta = read_stage(input, requires="gaps")
+    df, meta = _track(input)
     if shore_normal_deg is None and meta.frame and meta.frame.get("shore_normal_deg") is not None:
         shore_normal_deg = float(meta.frame["shore_normal_deg"])
     params = dict(depth_m=depth_m, deep_water=deep_water, source=source, vertical=vertical, burst_s=burst_s,
