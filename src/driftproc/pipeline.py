@@ -362,6 +362,7 @@ def run_deployment(
     except ConfigError as e:
         raise RunFailed(str(e), "config", None if isinstance(config, dict) or config is None else str(config)) from None
     names = output_names(figure, keep_stages)
+    created = not out.exists()
     try:
         marker, overwrite = _prepare_outdir(out, names, overwrite)
     except DriftprocError as e:
@@ -372,17 +373,17 @@ def run_deployment(
     try:
         res = ingest.load()(paths, config=tables["ingest"])
     except ConfigError as e:  # a bad deployment sheet or ingest setting: a usage error
-        _abandon(marker)
+        _abandon(marker, created)
         sheet = tables["ingest"].deployments
         raise RunFailed(str(e), "sheet" if sheet and str(sheet) in str(e) else "config",
                         str(sheet) if sheet else None) from None
     except (DriftprocError, ValueError) as e:
-        _abandon(marker)
+        _abandon(marker, created)
         raise RunFailed(str(e), "ingest", ", ".join(paths)) from None
     for path, msg in res.errors:
         log.error("%s: %s", path, msg)
     if _usable(res.track) == 0:
-        _abandon(marker)
+        _abandon(marker, created)
         raise RunFailed(f"no usable fix in {', '.join(paths)} ({_rejection_reasons(res)}); nothing written",
                         "ingest", ", ".join(paths))
     stage_text = {"ingest": ingest.format_report(res)}
@@ -484,10 +485,12 @@ def _rejection_reasons(res) -> str:
     return "; ".join(parts) or "no fixes"
 
 
-def _abandon(marker: Path) -> None:
-    """Remove the marker of a run that wrote nothing (its folder stays as it was)."""
+def _abandon(marker: Path, created: bool) -> None:
+    """Undo what a run that wrote nothing did: its marker, and the folder if this run created it."""
     try:
         marker.unlink()
+        if created:
+            marker.parent.rmdir()  # empty: nothing else was written
     except OSError:
         pass
 

@@ -77,6 +77,7 @@ def test_no_usable_fix_exits_1_and_writes_nothing(tmp_path):
     assert "no usable fix" in r.output and "D1: 30 of 30 fixes rejected (NO_FIX 30" in r.output
     assert r.output.count("\n") <= 2
     assert not out.exists() or not any(out.iterdir())
+    assert not out.exists()  # the folder it would have made is not left behind
 
 
 def test_pipeline_run_deployment_as_a_library(sample_data, tmp_path):
