@@ -33,7 +33,11 @@ threads.  The results are bit-identical (``tests/io/test_nmea_engines.py`` compa
 real logs, edge cases and fuzzed input): plain Python reads ``bytes`` (items are Python ints,
 like numba's promotion of uint8), wraps integer fields to int64 like numba's arithmetic
 (:func:`driftproc._jit.wrap_i64`), and hands a chunk to the compiled kernels when a value
-does not fit the narrower integer column numpy would cast it to.
+does not fit the narrower integer column numpy would cast it to.  Within the plain-Python
+engine the well-formed lines (``$...*hh`` and nothing else) of GGA, RMC, GLL, ZDA, GSA, GST
+and the only-counted types are decoded with whole-array numpy operations that do the kernels'
+arithmetic (:mod:`driftproc.io._nmea_vec`, ~5x faster than ``_scan`` byte by byte); every
+other line goes through ``_scan`` itself.
 """
 
 from __future__ import annotations
@@ -798,7 +802,10 @@ def _parse_chunk(data: bytes, final: bool, ck_mode: int, counts: np.ndarray, eng
     if engine == "python":
         c = np.zeros(N_COUNTS, np.int64)
         try:
-            ep, used = _run_kernels(_scan, _merge, bytes(data), final, ck_mode, c, as_lists=True)
+            if final:  # whole lines: well-formed ones decoded vectorised (io/_nmea_vec.py)
+                ep, used = _merge_sentences(_merge, _scan_lines(bytes(data), ck_mode, c), as_lists=True), len(data)
+            else:
+                ep, used = _run_kernels(_scan, _merge, bytes(data), final, ck_mode, c, as_lists=True)
         except (OverflowError, ValueError):
             log.debug("a field out of range for the plain-Python kernels; parsing the chunk compiled")
         else:
@@ -813,13 +820,25 @@ def _run_kernels(scan, merge, buf, final, ck_mode, counts, *, as_lists: bool):
     cap = buf.count(b"$") + 1 if isinstance(buf, bytes) else int(np.count_nonzero(buf == 36)) + 1
     s = {name: np.empty(cap, dt) for name, dt in _SENT_FIELDS}
     nsent, used = scan(buf, final, ck_mode, *(s[name] for name, _ in _SENT_FIELDS), counts)
-    s = {k: v[:nsent] for k, v in s.items()}
+    return _merge_sentences(merge, {k: v[:nsent] for k, v in s.items()}, as_lists=as_lists), used
+
+
+def _scan_lines(data: bytes, ck_mode: int, counts: np.ndarray) -> dict:
+    """The sentences of whole lines, as plain-Python ``_scan`` finds them (vectorised where it can)."""
+    from driftproc.io._nmea_vec import scan_sentences
+
+    return scan_sentences(data, ck_mode, counts)
+
+
+def _merge_sentences(merge, s: dict, *, as_lists: bool) -> dict:
+    """Epochs of the sentence columns ``s`` (``_merge`` run plain or compiled)."""
+    nsent = len(s["typ"])
     e = {name: np.empty(max(nsent, 1), dt) for name, dt in _EPOCH_FIELDS}
     # plain Python reads list items (Python ints/floats: numba's typing of `1 << t` on an int8 t
     # is int64, numpy's would be int8)
     ins = [s[name].tolist() if as_lists else s[name] for name, _ in _SENT_FIELDS]
     ne = merge(*ins, *(e[name] for name, _ in _EPOCH_FIELDS))
-    return {k: v[:ne] for k, v in e.items()}, used
+    return {k: v[:ne] for k, v in e.items()}
 
 
 #: bytes this process has parsed with the plain-Python kernels by the ``auto`` engine choice
