@@ -52,7 +52,7 @@ import numpy as np
 
 from driftproc._jit import KernelSet, wrap_i64
 from driftproc.errors import InputError, ParseError
-from driftproc.io.base import ReadResult, make_raw
+from driftproc.io.base import NAT, ReadResult, raw_columns
 from driftproc.schema import KNOT_MS, Flag
 
 __all__ = ["read_nmea", "parse_nmea_bytes", "CHECKSUM_MODES", "ENGINES", "PYTHON_MAX_BYTES"]
@@ -1059,6 +1059,25 @@ def _resolve_dates(tod: np.ndarray, date: np.ndarray, first_day: int | None):
     return days
 
 
+_ISO_DATE = re.compile(r"\d{4}-\d{2}-\d{2}")
+
+
+def _first_day(date) -> int:
+    """Days since 1970 of ``--date`` (a plain ISO date without pandas; other spellings as pandas reads them)."""
+    text = str(date)
+    if _ISO_DATE.fullmatch(text) and 1678 <= int(text[:4]) <= 2261:  # within pandas' ns range
+        try:
+            return int(np.datetime64(text, "D").astype(np.int64))
+        except ValueError:
+            pass  # e.g. 2024-02-30: pandas decides (and refuses)
+    import pandas as pd
+
+    try:
+        return int(pd.Timestamp(text).normalize().value // DAY_NS)
+    except (ValueError, TypeError):
+        raise ValueError(f"--date {date!r} is not a date (use YYYY-MM-DD)") from None
+
+
 def read_nmea(
     path: str | os.PathLike,
     *,
@@ -1092,23 +1111,17 @@ def read_nmea(
     Returns
     -------
     ReadResult
-        ``df`` has the raw columns of :mod:`driftproc.io.base`; ``time`` is NaT
+        ``columns`` (and ``df``, built on first use) hold the raw columns of
+        :mod:`driftproc.io.base`; ``time`` is NaT
         where no date could be found (flag ``NO_DATE``).  Epochs with neither
         position nor date information are dropped (e.g. a lone ZDA).
     """
-    import pandas as pd
-
     path = Path(path)
     if checksum not in _CK:
         raise ValueError(f"checksum must be one of {CHECKSUM_MODES}, not {checksum!r}")
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, not {engine!r}")
-    first_day = None
-    if date is not None:
-        try:
-            first_day = int(pd.Timestamp(str(date)).normalize().value // DAY_NS)
-        except (ValueError, TypeError):
-            raise ValueError(f"--date {date!r} is not a date (use YYYY-MM-DD)") from None
+    first_day = None if date is None else _first_day(date)
     try:
         ep, counts, nbytes, sha256 = _read_epochs(path, _CK[checksum], int(chunk_bytes), engine, progress)
     except FileNotFoundError:
@@ -1124,8 +1137,7 @@ def read_nmea(
     keep = has_pos | (ep["q"] == 0) | (ep["stat"] == 0)
     days, ep = days[keep], {k: v[keep] for k, v in ep.items()}
     n = len(days)
-    time_ns = np.where(days >= 0, days * DAY_NS + ep["tod"], np.iinfo(np.int64).min)
-    time = pd.to_datetime(time_ns, unit="ns", utc=True)  # int64 min -> NaT
+    time_ns = np.where(days >= 0, days * DAY_NS + ep["tod"], NAT)  # int64 min is NaT
 
     flag = np.zeros(n, np.uint32)
     q = ep["q"].astype(np.int8)
@@ -1140,9 +1152,9 @@ def read_nmea(
     flag |= np.where(ep["gsa"] == 2, np.uint32(Flag.FIX_2D), 0).astype(np.uint32)
     flag |= np.where(ep["gsa"] == 1, np.uint32(Flag.NO_FIX), 0).astype(np.uint32)
 
-    df = make_raw(
+    cols = raw_columns(
         n,
-        time=time,
+        time_ns=time_ns,
         lat=ep["lat"],
         lon=ep["lon"],
         alt=ep["alt"],
@@ -1157,7 +1169,7 @@ def read_nmea(
     bad = {name: int(counts[i]) for i, name in enumerate(BAD_NAMES) if counts[i]}
     n_ok, n_other, n_comment = int(counts[5]), int(counts[6]), int(counts[7])
     res = ReadResult(
-        df=df,
+        columns=cols,
         path=str(path),
         format="nmea",
         n_records=n_ok + n_other + int(sum(bad.values())),

@@ -32,23 +32,28 @@ metadata (``meta.extra["windows"]``).
 
 from __future__ import annotations
 
+import datetime as _dt
 import logging
 import os
+import re
+import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from driftproc import geo
 from driftproc.errors import ConfigError, DriftprocError, InputError, ParseError
-from driftproc.io.base import ReadResult
+from driftproc.io.base import NAT, Codes, ReadResult, columns_to_frame, concat_columns, frame_to_columns, take_columns
 from driftproc.io.stagefile import StageMeta, provenance_record
 from driftproc.schema import COLUMNS, DEFAULT_REJECT, Flag, flag_names, flags_from_names
 
 __all__ = ["IngestConfig", "IngestResult", "ingest", "read_log", "read_file", "format_report",
            "apply_qc", "apply_windows", "expand_inputs", "WINDOW_MODES"]
+
+if TYPE_CHECKING:  # pandas only where a DataFrame is asked for (0.5-0.65 s of start-up)
+    import pandas as pd
 
 log = logging.getLogger(__name__)
 
@@ -56,6 +61,9 @@ FORMATS = ("auto", "nmea", "csv", "gpx", "ubx")
 #: values of ``[ingest] window``
 WINDOW_MODES = ("auto", "none")
 DAY_NS = 86400 * 10**9
+#: days since 1970 of 1980-01-05, the GPS epoch that receivers report before their first fix
+_D1980 = int(np.datetime64("1980-01-05", "D").astype(np.int64))
+_ISO_DATE = re.compile(r"\d{4}-\d{2}-\d{2}")
 
 
 @dataclass
@@ -164,7 +172,7 @@ class IngestConfig:
             if missing:
                 raise ConfigError(f"[ingest.frame] needs {', '.join(sorted(missing))}")
         try:
-            pd.Timestamp(self.min_valid_date)
+            _day_ns(self.min_valid_date)
         except ValueError:
             raise ConfigError(f"min_valid_date {self.min_valid_date!r} is not a date") from None
         if self.window not in WINDOW_MODES:
@@ -202,14 +210,17 @@ def _params(cls, d, table: str):
         raise ConfigError(f"[ingest.{table}]: {e}") from None
 
 
-@dataclass
 class IngestResult:
     """What :func:`ingest` returns.
 
     Attributes
     ----------
+    columns : dict
+        The track table as numpy columns (:mod:`driftproc.io.base`: ``time`` datetime64[ns]
+        UTC, ``drifter``/``source`` :class:`~driftproc.io.base.Codes`), sorted by drifter and
+        time; what ``driftproc ingest`` writes (:func:`driftproc.io.stagefile.write_stage_columns`).
     track : DataFrame
-        The track table (schema columns), sorted by drifter and time.
+        The same table as a DataFrame (schema columns), built on first access.
     meta : StageMeta
         Provenance payload for the stage file (history record included).
     files : list of dict
@@ -231,31 +242,70 @@ class IngestResult:
         ``offset_m``, ``flagged``.
     """
 
-    track: pd.DataFrame
-    meta: StageMeta
-    files: list
-    drifters: list
-    errors: list
-    windows: list = field(default_factory=list)
-    cuts: list = field(default_factory=list)
-    spikes: list = field(default_factory=list)
+    def __init__(self, track: pd.DataFrame | None = None, meta: StageMeta | None = None, files: list | None = None,
+                 drifters: list | None = None, errors: list | None = None, windows: list | None = None,
+                 cuts: list | None = None, spikes: list | None = None, *, columns: dict | None = None):
+        if track is None and columns is None:
+            raise ValueError("IngestResult needs track or columns")
+        if meta is None:
+            raise ValueError("IngestResult needs meta")
+        self._track = track
+        self._columns = columns
+        self.meta = meta
+        self.files = [] if files is None else files
+        self.drifters = [] if drifters is None else drifters
+        self.errors = [] if errors is None else errors
+        self.windows = [] if windows is None else windows
+        self.cuts = [] if cuts is None else cuts
+        self.spikes = [] if spikes is None else spikes
+
+    @property
+    def track(self) -> pd.DataFrame:
+        if self._track is None:
+            self._track = columns_to_frame(self._columns or {})
+        return self._track
+
+    @track.setter
+    def track(self, value: pd.DataFrame) -> None:
+        self._track = value
+        self._columns = None  # the columns described the old table
+
+    @property
+    def columns(self) -> dict:
+        if self._columns is None:
+            cols = frame_to_columns(self.track)
+            for c in ("drifter", "source"):
+                if c in cols:
+                    cols[c] = _drifter_codes(self.track, c)
+            self._columns = cols
+        return self._columns
 
     @property
     def crs_epsg(self) -> int | None:
         return self.meta.crs_epsg
 
+    def _rejected_flag(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._columns is not None:
+            return np.asarray(self._columns["rejected"], bool), np.asarray(self._columns["flag"], np.uint32)
+        tr = self.track
+        if not len(tr):
+            return np.zeros(0, bool), np.zeros(0, np.uint32)
+        return tr["rejected"].to_numpy(bool), tr["flag"].to_numpy(np.uint32)
+
     @property
     def usable(self) -> int:
         """Number of fixes not rejected."""
-        return int((~self.track["rejected"].to_numpy(bool)).sum()) if len(self.track) else 0
+        rej, _ = self._rejected_flag()
+        return int((~rej).sum())
 
     def require_usable(self) -> None:
         """Raise :class:`~driftproc.errors.ParseError` (one line) when no fix at all is usable."""
         if self.usable:
             return
-        why = _top_reasons(self.track)
+        rej, flag = self._rejected_flag()
+        why = _top_reasons(rej, flag)
         names = ", ".join(Path(f["file"]).name for f in self.files) or "the inputs"
-        raise ParseError(f"no usable fix in {names}: {len(self.track)} fixes, all rejected"
+        raise ParseError(f"no usable fix in {names}: {rej.size} fixes, all rejected"
                          + (f" ({why})" if why else ""))
 
 
@@ -326,14 +376,25 @@ def read_file(path: str | os.PathLike, cfg: IngestConfig) -> ReadResult:
 
 
 # ----------------------------------------------------------------------------- QC
+def _day_ns(value) -> int:
+    """``pd.Timestamp(value, tz="UTC").value`` without pandas for a plain ISO date (pandas reads the rest)."""
+    if isinstance(value, str) and _ISO_DATE.fullmatch(value) and 1678 <= int(value[:4]) <= 2261:
+        try:
+            return int(np.datetime64(value, "ns").astype(np.int64))
+        except ValueError:
+            pass
+    import pandas as pd
+
+    return int(pd.Timestamp(value, tz="UTC").value)
+
+
 def _time_qc(t_ns: np.ndarray, valid: np.ndarray, min_ns: int, max_ns: int) -> np.ndarray:
     """Time flags of one drifter's records in record order (vectorised)."""
     n = t_ns.size
     flag = np.zeros(n, np.uint32)
     placeholder = valid & ((t_ns < min_ns) | (t_ns > max_ns))
     day = np.where(valid, t_ns // DAY_NS, 0)
-    d1980 = pd.Timestamp("1980-01-05").value // DAY_NS
-    placeholder |= valid & ((day == d1980) | (day == d1980 + 1))
+    placeholder |= valid & ((day == _D1980) | (day == _D1980 + 1))
     flag[placeholder] |= np.uint32(Flag.PLACEHOLDER_DATE)
     ok = valid & ~placeholder
     if ok.any():
@@ -349,6 +410,56 @@ def _time_qc(t_ns: np.ndarray, valid: np.ndarray, min_ns: int, max_ns: int) -> n
     return flag
 
 
+def qc_columns(cols: dict, cfg: IngestConfig, now_ns: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """QC flags and ``rejected`` of raw columns (one drifter or many), in record order.
+
+    The numpy core of :func:`apply_qc`: ``cols`` are raw columns (:func:`driftproc.io.base.raw_columns`)
+    plus ``drifter`` (a :class:`~driftproc.io.base.Codes`); ``now_ns`` is the time that
+    dates in the future are measured against (default: the clock).  Returns ``(flag, rejected)``.
+    """
+    flag = np.asarray(cols["flag"], np.uint32).copy()
+    lat = np.asarray(cols["lat"], np.float64)
+    lon = np.asarray(cols["lon"], np.float64)
+    nopos = ~np.isfinite(lat) | ~np.isfinite(lon) | (np.abs(lat) > 90) | (np.abs(lon) > 180)
+    nopos |= (lat == 0) & (lon == 0)  # "null island": a receiver default, not a position
+    flag[nopos] |= np.uint32(Flag.NO_POSITION)
+    q = np.asarray(cols["fix_quality"]).astype(np.int8)
+    flag[q == 0] |= np.uint32(Flag.NO_FIX)
+    flag[np.isin(q, (6, 7, 8))] |= np.uint32(Flag.SIMULATED)
+    flag[q == 2] |= np.uint32(Flag.DGPS)
+    flag[np.isin(q, (4, 5))] |= np.uint32(Flag.RTK)
+    hdop = np.asarray(cols["hdop"], np.float64)
+    flag[np.isfinite(hdop) & (hdop > cfg.max_hdop)] |= np.uint32(Flag.HIGH_HDOP)
+    ns = np.asarray(cols["n_sats"]).astype(np.int64)
+    flag[(ns >= 0) & (ns < cfg.min_sats)] |= np.uint32(Flag.FEW_SATS)
+    if cfg.max_h_acc_m is not None:
+        ha = np.asarray(cols["h_acc"], np.float64)
+        flag[np.isfinite(ha) & (ha > cfg.max_h_acc_m)] |= np.uint32(Flag.HIGH_H_ACC)
+
+    t = cols["time"]
+    valid = ~np.isnat(t)
+    t_ns = np.where(valid, t.view(np.int64), 0)
+    flag[~valid] |= np.uint32(Flag.NO_DATE)
+    min_ns = _day_ns(cfg.min_valid_date)
+    max_ns = (time.time_ns() if now_ns is None else int(now_ns)) + DAY_NS
+    codes = cols["drifter"].first_use().codes
+    if codes.size and codes.max() == 0:  # one drifter (the usual file): no selection needed
+        flag |= _time_qc(t_ns, valid, min_ns, max_ns)
+    else:
+        for k in range(int(codes.max()) + 1 if codes.size else 0):
+            sel = np.flatnonzero(codes == k)
+            flag[sel] |= _time_qc(t_ns[sel], valid[sel], min_ns, max_ns)
+    return flag, (flag & np.uint32(flags_from_names(cfg.reject))) != 0
+
+
+def _drifter_codes(df: pd.DataFrame, column: str = "drifter") -> Codes:
+    """A string column (``drifter``) of a DataFrame as :class:`Codes` (first-use order)."""
+    import pandas as pd
+
+    codes, uniq = pd.factorize(df[column], sort=False)
+    return Codes(codes.astype(np.int32), [str(x) for x in uniq])
+
+
 def apply_qc(raw: pd.DataFrame, cfg: IngestConfig, now: pd.Timestamp | None = None) -> pd.DataFrame:
     """Add QC flags and ``rejected`` to a raw table (one drifter or many), in record order.
 
@@ -358,46 +469,20 @@ def apply_qc(raw: pd.DataFrame, cfg: IngestConfig, now: pd.Timestamp | None = No
         Raw columns of :mod:`driftproc.io.base` plus ``drifter``, in record order.
     cfg : IngestConfig
         Thresholds and the rejecting flags.
+    now : Timestamp, optional
+        Dates more than a day after it are placeholders (default: the clock).
 
     Returns
     -------
     DataFrame
         A copy with ``flag`` completed and ``rejected`` added.
     """
+    cols = frame_to_columns(raw[["time", "lat", "lon", "fix_quality", "hdop", "n_sats", "h_acc", "flag"]])
+    cols["drifter"] = _drifter_codes(raw)
+    flag, rejected = qc_columns(cols, cfg, None if now is None else now.value)
     df = raw.copy(deep=False)  # new columns only; the input is not modified
-    flag = df["flag"].to_numpy(np.uint32).copy()
-    lat = df["lat"].to_numpy(np.float64)
-    lon = df["lon"].to_numpy(np.float64)
-    nopos = ~np.isfinite(lat) | ~np.isfinite(lon) | (np.abs(lat) > 90) | (np.abs(lon) > 180)
-    nopos |= (lat == 0) & (lon == 0)  # "null island": a receiver default, not a position
-    flag[nopos] |= np.uint32(Flag.NO_POSITION)
-    q = df["fix_quality"].to_numpy(np.int8)
-    flag[q == 0] |= np.uint32(Flag.NO_FIX)
-    flag[np.isin(q, (6, 7, 8))] |= np.uint32(Flag.SIMULATED)
-    flag[q == 2] |= np.uint32(Flag.DGPS)
-    flag[np.isin(q, (4, 5))] |= np.uint32(Flag.RTK)
-    hdop = df["hdop"].to_numpy(np.float64)
-    flag[np.isfinite(hdop) & (hdop > cfg.max_hdop)] |= np.uint32(Flag.HIGH_HDOP)
-    ns = df["n_sats"].to_numpy(np.int64)
-    flag[(ns >= 0) & (ns < cfg.min_sats)] |= np.uint32(Flag.FEW_SATS)
-    if cfg.max_h_acc_m is not None:
-        ha = df["h_acc"].to_numpy(np.float64)
-        flag[np.isfinite(ha) & (ha > cfg.max_h_acc_m)] |= np.uint32(Flag.HIGH_H_ACC)
-
-    t = df["time"]
-    valid = t.notna().to_numpy()
-    t_ns = np.where(valid, pd.DatetimeIndex(t).asi8, 0)
-    flag[~valid] |= np.uint32(Flag.NO_DATE)
-    min_ns = pd.Timestamp(cfg.min_valid_date, tz="UTC").value
-    now = now or pd.Timestamp.now(tz="UTC")
-    max_ns = (now + pd.Timedelta(days=1)).value
-    codes, uniq = pd.factorize(df["drifter"], sort=False)
-    for k in range(len(uniq)):
-        sel = np.flatnonzero(codes == k)
-        flag[sel] |= _time_qc(t_ns[sel], valid[sel], min_ns, max_ns)
-    reject_mask = np.uint32(flags_from_names(cfg.reject))
     df["flag"] = flag
-    df["rejected"] = (flag & reject_mask) != 0
+    df["rejected"] = rejected
     return df
 
 
@@ -409,48 +494,52 @@ def _frame_xy(e, n, frame: dict, epsg: int):
                     shore_normal_deg=float(frame["shore_normal_deg"]))
 
 
-def _is_sorted(df: pd.DataFrame) -> bool:
-    """True when rows are already ordered by drifter, then time with NaT last."""
-    codes = pd.factorize(df["drifter"], sort=True)[0]
-    if np.any(np.diff(codes) < 0):
-        return False
-    t = df["time"]
-    isna = t.isna().to_numpy()
-    t64 = t.to_numpy(dtype="datetime64[ns]", na_value=np.datetime64("NaT")).view(np.int64)
-    tv = np.where(isna, np.iinfo(np.int64).max, t64)
-    same = np.diff(codes) == 0
-    return not np.any(same & (np.diff(tv) < 0))
+def _sort_order(cols: dict) -> np.ndarray | None:
+    """Row order by drifter, then time with NaT last, stable (record order breaks ties); None if sorted."""
+    rank = cols["drifter"].sort_rank()
+    t = cols["time"].view(np.int64)
+    tv = np.where(t == NAT, np.iinfo(np.int64).max, t)
+    d = np.diff(rank)
+    if not np.any(d < 0) and not np.any((d == 0) & (np.diff(tv) < 0)):
+        return None
+    return np.lexsort((tv, rank))
 
 
-def _order_columns(df: pd.DataFrame) -> pd.DataFrame:
-    first = [c for c in COLUMNS if c in df.columns]
-    rest = [c for c in df.columns if c not in COLUMNS]
-    return df[first + rest]
+def _order_columns(cols: dict) -> dict:
+    first = [c for c in COLUMNS if c in cols]
+    rest = [c for c in cols if c not in COLUMNS]
+    return {c: cols[c] for c in first + rest}
 
 
-def _summaries(df: pd.DataFrame, reject_mask: int = -1) -> list[dict]:
-    """Per-drifter summaries, touching only the columns they need (rows are grouped)."""
-    small = df[["drifter", "time", "rejected", "flag"]]
-    codes, uniq = pd.factorize(small["drifter"], sort=True)
+def _groups(codes: np.ndarray) -> list[tuple[int, int]]:
+    """(start, end) of each run of equal codes (the rows of a drifter, grouped)."""
     bounds = np.flatnonzero(np.diff(codes)) + 1
-    starts = np.concatenate([[0], bounds])
-    ends = np.concatenate([bounds, [len(codes)]])
+    return list(zip(np.r_[0, bounds].tolist(), np.r_[bounds, codes.size].tolist()))
+
+
+def _summaries(cols: dict, reject_mask: int = -1) -> list[dict]:
+    """Per-drifter summaries of a table grouped by drifter, in drifter name order."""
+    dr = cols["drifter"]
+    rank = dr.sort_rank()
     out = []
-    for a, b in sorted(zip(starts, ends), key=lambda ab: codes[ab[0]]):
-        out.append(_drifter_summary(small.iloc[a:b], reject_mask))
+    for a, b in sorted(_groups(rank), key=lambda ab: rank[ab[0]]):
+        out.append(_drifter_summary(dr.names[dr.codes[a]], cols["time"][a:b].view(np.int64),
+                                    cols["rejected"][a:b], cols["flag"][a:b], reject_mask))
     return out
 
 
-def _drifter_summary(g: pd.DataFrame, reject_mask: int = -1) -> dict:
-    kept = g[~g["rejected"]]
+def _drifter_summary(name: str, t_all: np.ndarray, rejected: np.ndarray, flag: np.ndarray,
+                     reject_mask: int = -1) -> dict:
+    rejected = np.asarray(rejected, bool)
+    kept_t = t_all[~rejected]
     out: dict[str, Any] = {
-        "drifter": str(g["drifter"].iloc[0]),
-        "fixes": int(len(g)),
-        "kept": int(len(kept)),
-        "rejected": int(g["rejected"].sum()),
+        "drifter": str(name),
+        "fixes": int(t_all.size),
+        "kept": int(kept_t.size),
+        "rejected": int(rejected.sum()),
     }
     reasons: dict[str, int] = {}
-    fl = g.loc[g["rejected"], "flag"].to_numpy(np.uint32)
+    fl = np.asarray(flag, np.uint32)[rejected]
     for f in Flag:
         if not (int(f) & reject_mask):
             continue  # advisory flags on rejected fixes are not why they were rejected
@@ -459,18 +548,18 @@ def _drifter_summary(g: pd.DataFrame, reject_mask: int = -1) -> dict:
             reasons[str(f.name)] = c
     out["rejected_by_reason"] = reasons
     adv = {}
-    fl_all = g["flag"].to_numpy(np.uint32)
+    fl_all = np.asarray(flag, np.uint32)
     for f in (Flag.HIGH_HDOP, Flag.FEW_SATS, Flag.HIGH_H_ACC, Flag.FIX_2D, Flag.DGPS, Flag.RTK):
         c = int(np.count_nonzero(fl_all & np.uint32(f)))
         if c:
             adv[f.name] = c
     out["flagged"] = adv
-    if len(kept) >= 2:
-        t = kept["time"].to_numpy(dtype="datetime64[ns]").view(np.int64)
+    if kept_t.size >= 2:
+        t = kept_t
         dt = np.diff(t) / 1e9
         med = float(np.median(dt))
-        out["start"] = kept["time"].iloc[0].isoformat()
-        out["end"] = kept["time"].iloc[-1].isoformat()
+        out["start"] = _iso(t[0])
+        out["end"] = _iso(t[-1])
         out["duration_s"] = float((t[-1] - t[0]) / 1e9)
         out["interval_s"] = med
         out["rate_hz"] = (1.0 / med) if med > 0 else None
@@ -483,17 +572,31 @@ def _drifter_summary(g: pd.DataFrame, reject_mask: int = -1) -> dict:
     return out
 
 
-def _top_reasons(df: pd.DataFrame, k: int = 3) -> str:
+def _top_reasons(rejected: np.ndarray, flag: np.ndarray, k: int = 3) -> str:
     """The ``k`` commonest rejection reasons of a table: ``"OUT_OF_WATER 3000, NO_FIX 5"``."""
-    rej = df["rejected"].to_numpy(bool)
-    fl = df["flag"].to_numpy(np.uint32)[rej]
+    fl = np.asarray(flag, np.uint32)[np.asarray(rejected, bool)]
     counts = {f.name: int(np.count_nonzero(fl & np.uint32(f))) for f in Flag}
     top = sorted(((c, n) for n, c in counts.items() if c), reverse=True)[:k]
     return ", ".join(f"{n} {c}" for c, n in top)
 
 
+_EPOCH = _dt.datetime(1970, 1, 1, tzinfo=_dt.UTC)
+
+
 def _iso(ns: int) -> str:
-    return pd.Timestamp(int(ns), tz="UTC").isoformat()
+    """``pd.Timestamp(ns, tz="UTC").isoformat()`` without pandas (nanoseconds when there are any)."""
+    ns = int(ns)
+    if ns == NAT:
+        return "NaT"
+    s, rem = divmod(ns, 10**9)
+    us, sub = divmod(rem, 1000)
+    text = (_EPOCH + _dt.timedelta(seconds=s, microseconds=us)).isoformat()
+    if sub:
+        head, zone = text[:-6], text[-6:]
+        if us == 0:
+            head += ".000000"
+        text = f"{head}{sub:03d}{zone}"
+    return text
 
 
 def apply_windows(df: pd.DataFrame, cfg: IngestConfig) -> tuple[pd.DataFrame, dict]:
@@ -521,18 +624,30 @@ def apply_windows(df: pd.DataFrame, cfg: IngestConfig) -> tuple[pd.DataFrame, di
     SheetError
         A bad sheet, or a sheet none of whose drifters has a log.
     """
+    cols = frame_to_columns(df[["time", "easting", "northing", "flag", "rejected"]])
+    cols["drifter"] = _drifter_codes(df)
+    flag, rejected, report = windows_columns(cols, cfg)
+    out = df.copy(deep=False)
+    out["flag"] = flag
+    out["rejected"] = rejected
+    return out, report
+
+
+def windows_columns(cols: dict, cfg: IngestConfig) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The numpy core of :func:`apply_windows`: ``(flag, rejected, report)`` of sorted, projected columns."""
     from driftproc.stages.spikes import spike_mask
     from driftproc.stages.window import in_water_mask, mask_to_windows, windows_to_mask
 
     wparams, sparams = cfg.window_parameters(), cfg.spike_parameters()
     sheet_w: dict = {}
     warnings: list[str] = []
+    dr = cols["drifter"].first_use()
     if cfg.deployments is not None:
         from driftproc.io.sheet import SheetError, read_sheet, windows_by_drifter
 
         sheet = read_sheet(cfg.deployments, timezone=cfg.deployments_timezone)
         sheet_w = windows_by_drifter(sheet)
-        logged = set(pd.unique(df["drifter"]).astype(str))
+        logged = {str(x) for x in dr.names}
         unknown = sorted(set(sheet_w) - logged)
         if unknown and len(unknown) == len(sheet_w):
             raise SheetError(f"{cfg.deployments}: unknown drifter(s) {', '.join(unknown)}: no log has these "
@@ -544,18 +659,16 @@ def apply_windows(df: pd.DataFrame, cfg: IngestConfig) -> tuple[pd.DataFrame, di
             warnings.append(f"drifter {d} has logs but no row in {cfg.deployments}: "
                             + ("its windows are detected automatically" if cfg.window == "auto"
                                else "every fix is taken as in the water (window = none)"))
-    flag = df["flag"].to_numpy(np.uint32).copy()
-    t_all = df["time"].to_numpy(dtype="datetime64[ns]").view(np.int64)
-    has_t = df["time"].notna().to_numpy()
-    e_all = df["easting"].to_numpy(np.float64)
-    n_all = df["northing"].to_numpy(np.float64)
-    ok_all = ~df["rejected"].to_numpy(bool) & has_t & np.isfinite(e_all) & np.isfinite(n_all)
-    codes, names = pd.factorize(df["drifter"], sort=False)
-    bounds = np.flatnonzero(np.diff(codes)) + 1
-    starts, ends = np.r_[0, bounds], np.r_[bounds, len(codes)]
+    flag = np.asarray(cols["flag"], np.uint32).copy()
+    t_all = cols["time"].view(np.int64)
+    has_t = t_all != NAT
+    e_all = np.asarray(cols["easting"], np.float64)
+    n_all = np.asarray(cols["northing"], np.float64)
+    ok_all = ~np.asarray(cols["rejected"], bool) & has_t & np.isfinite(e_all) & np.isfinite(n_all)
+    codes, names = dr.codes, dr.names
     windows, cuts, spikes = [], [], []
     oow_bit, spk_bit = np.uint32(Flag.OUT_OF_WATER), np.uint32(Flag.SPIKE)
-    for a, b in zip(starts, ends):  # per drifter; vectorised inside
+    for a, b in _groups(codes):  # per drifter; vectorised inside
         if b <= a:
             continue
         did = str(names[codes[a]])
@@ -614,17 +727,50 @@ def apply_windows(df: pd.DataFrame, cfg: IngestConfig) -> tuple[pd.DataFrame, di
                     spikes.append({"drifter": did, "start": _iso(t[i]), "end": _iso(t[j]), "kind": x["kind"],
                                    "why": why, "fixes": int(j - i + 1), "offset_m": round(x["offset_m"], 2),
                                    "flagged": bool(flagged)})
-    out = df.copy(deep=False)
-    out["flag"] = flag
-    out["rejected"] = (flag & np.uint32(flags_from_names(cfg.reject))) != 0
+    rejected = (flag & np.uint32(flags_from_names(cfg.reject))) != 0
     mode = "sheet" if cfg.deployments is not None else cfg.window
     report = {"mode": mode, "sheet": str(cfg.deployments) if cfg.deployments is not None else None,
               "windows": windows, "cuts": cuts, "spikes": spikes, "warnings": warnings,
               "window_params": asdict(wparams), "spike_params": asdict(sparams) if cfg.spikes else None}
-    return out, report
+    return flag, rejected, report
 
 
 # ----------------------------------------------------------------------------- main entry
+def _file_columns(res: ReadResult, f: Path, cfg: IngestConfig) -> dict:
+    """A reader's columns with ``drifter`` (mapped by ``[ingest.drifters]``) and ``source``."""
+    cols = dict(res.columns)
+    n = res.n_rows
+    d = cols.get("drifter")
+    if isinstance(d, Codes):
+        cols["drifter"] = d.mapped(lambda s: cfg.drifters.get(s, s))
+    elif d is None or (bool(d.isna().all()) if hasattr(d, "isna") else False):
+        cols["drifter"] = Codes.constant(n, cfg.drifters.get(f.stem, f.stem))
+    else:  # a reader's own drifter column (pandas readers): its strings, mapped
+        import pandas as pd
+
+        codes, uniq = pd.factorize(pd.Series(d).astype(str), sort=False)
+        cols["drifter"] = Codes(codes.astype(np.int32), [str(x) for x in uniq]).mapped(
+            lambda s: cfg.drifters.get(s, s))
+    cols["source"] = Codes.constant(n, f.name)
+    return cols
+
+
+def _concat_files(parts: list[dict]) -> dict:
+    """Record tables of several files, one after the other (pandas' concat where columns differ)."""
+    if len(parts) == 1:
+        return parts[0]
+    out = concat_columns(parts)
+    if out is None:
+        import pandas as pd
+
+        df = pd.concat([columns_to_frame(p) for p in parts], ignore_index=True)
+        out = frame_to_columns(df)
+        for c in ("drifter", "source"):
+            codes, uniq = pd.factorize(df[c], sort=False)
+            out[c] = Codes(codes.astype(np.int32), [str(x) for x in uniq])
+    return out
+
+
 def ingest(
     paths,
     *,
@@ -652,6 +798,8 @@ def ingest(
     Returns
     -------
     IngestResult
+        ``columns`` holds the table as numpy columns; ``track`` is the DataFrame, built on
+        first access (the pipeline runs on numpy: pandas is not imported for NMEA logs).
 
     Raises
     ------
@@ -674,7 +822,10 @@ def ingest(
             continue
         seen.add(key)
         files.append(f)
-    frames, file_reports, errors, read_ok = [], [], [], []
+    parts: list[dict] = []
+    file_reports: list[dict] = []
+    errors: list = []
+    read_ok: list = []
     for f in files:
         try:
             res = read_file(f, cfg)
@@ -683,23 +834,20 @@ def ingest(
                 raise
             errors.append((str(f), str(e)))
             continue
-        df = res.df
-        if "drifter" not in df.columns or df["drifter"].isna().all():
-            df = df.assign(drifter=cfg.drifters.get(f.stem, f.stem))
-        else:
-            df = df.assign(drifter=df["drifter"].astype(str).map(lambda s: cfg.drifters.get(s, s)))
-        df = df.assign(source=f.name)
+        cols = _file_columns(res, f, cfg)
         for w in res.warnings:
             log.warning("%s", w if f.name in w else f"{f.name}: {w}")
+        dr = cols["drifter"]
+        used = np.unique(dr.codes)
         file_reports.append({
             "file": str(f), "format": res.format, "records": res.n_records,
             "bad_records": res.n_bad, "bad_by_reason": dict(res.bad_reasons),
-            "fixes": int(len(df)), "drifters": sorted(df["drifter"].unique().tolist()),
+            "fixes": int(res.n_rows), "drifters": sorted(dr.names[k] for k in used.tolist()),
             "warnings": list(res.warnings), **{k: v for k, v in res.info.items() if k != "checksum"},
         })
-        frames.append(df)
+        parts.append(cols)
         read_ok.append(f)
-    if not frames:
+    if not parts:
         msg = "; ".join(m for _, m in errors) or "no input files"
         raise InputError(f"no readable input: {msg}")
     owners: dict[str, list[str]] = {}
@@ -712,17 +860,24 @@ def ingest(
                         "file stems in [ingest.drifters] if they are different drifters",
                         d, len(fs), ", ".join(str(x) for x in fs))
     # order records of one drifter by their files' first times, keeping record order
-    firsts = [fr["time"].min() for fr in frames]
-    order = sorted(range(len(frames)), key=lambda i: (pd.Timestamp.max.tz_localize("UTC")
-                                                    if pd.isna(firsts[i]) else firsts[i], i))
-    raw = frames[order[0]] if len(frames) == 1 else pd.concat([frames[i] for i in order], ignore_index=True)
-    if len(frames) > 1:
-        raw = raw.sort_values("drifter", kind="stable", ignore_index=True)
-    df = apply_qc(raw, cfg)
+    big = np.iinfo(np.int64).max
+    firsts = []
+    for p in parts:
+        t = p["time"].view(np.int64)
+        t = t[t != NAT]
+        firsts.append(int(t.min()) if t.size else big)
+    order = sorted(range(len(parts)), key=lambda i: (firsts[i], i))
+    raw = _concat_files([parts[i] for i in order])
+    if len(parts) > 1:
+        raw = take_columns(raw, np.argsort(raw["drifter"].sort_rank(), kind="stable"))
+    flag, rejected = qc_columns(raw, cfg)
+    cols = dict(raw)
+    cols["flag"] = flag
+    cols["rejected"] = rejected
 
-    ok = ~df["rejected"].to_numpy()
-    lat = df["lat"].to_numpy(np.float64)
-    lon = df["lon"].to_numpy(np.float64)
+    ok = ~rejected
+    lat = np.asarray(cols["lat"], np.float64)
+    lon = np.asarray(cols["lon"], np.float64)
     if cfg.epsg is not None:
         epsg = int(cfg.epsg)
     elif ok.any():
@@ -737,38 +892,43 @@ def ingest(
         cm = zone * 6 - 183  # central meridian of the zone
         far = ok & (np.abs(((lon - cm + 180) % 360) - 180) > 9)  # beyond the neighbouring zones
         if far.any():
-            names = sorted(pd.unique(df.loc[far, "drifter"]).tolist())
+            dr = cols["drifter"]
+            names = sorted({dr.names[k] for k in np.unique(dr.codes[far]).tolist()})
             log.warning("fixes of %s lie more than 9 deg of longitude from the central meridian of "
                         "EPSG:%d (the deployment's median zone): their UTM coordinates are distorted; "
                         "ingest far-apart logs separately or set [ingest] epsg",
                         ", ".join(map(str, names[:5])) + (" ..." if len(names) > 5 else ""), epsg)
+    n_rows = lat.size
     if epsg is not None:
         east, north = geo.project(lat, lon, epsg)
     else:
-        east = north = np.full(len(df), np.nan)
-    df["easting"] = east
-    df["northing"] = north
+        east = north = np.full(n_rows, np.nan)
+    cols["easting"] = np.asarray(east, np.float64)
+    cols["northing"] = np.asarray(north, np.float64)
     frame = dict(cfg.frame) if cfg.frame else None
     if frame and epsg is not None:
-        x, y = _frame_xy(east, north, frame, epsg)
-        df["x"] = x
-        df["y"] = y
+        x, y = _frame_xy(cols["easting"], cols["northing"], frame, epsg)
+        cols["x"] = np.asarray(x, np.float64)
+        cols["y"] = np.asarray(y, np.float64)
         oe, on = geo.project([frame["origin_lat"]], [frame["origin_lon"]], epsg)
         frame.update(origin_easting=float(oe[0]), origin_northing=float(on[0]))
     # sort by drifter then time (NaT last), stable: record order breaks ties
-    if not _is_sorted(df):
-        df = df.sort_values(["drifter", "time"], kind="stable", na_position="last", ignore_index=True)
-    df, wrep = apply_windows(df, cfg)
+    perm = _sort_order(cols)
+    if perm is not None:
+        cols = take_columns(cols, perm)
+    flag, rejected, wrep = windows_columns(cols, cfg)
+    cols["flag"] = flag
+    cols["rejected"] = rejected
     for w in wrep["warnings"]:
         log.warning("%s", w)
-    df = _order_columns(df)
-    summaries = _summaries(df, flags_from_names(cfg.reject))
-    _usable_per_file(df, file_reports)
+    cols = _order_columns(cols)
+    summaries = _summaries(cols, flags_from_names(cfg.reject))
+    _usable_per_file(cols, file_reports)
     params = asdict(cfg)
     hashes = {fr["file"]: fr.pop("sha256") for fr in file_reports if "sha256" in fr}
     rec = provenance_record(
         "ingest", params, inputs=read_ok, known_hashes=hashes,
-        summary={"fixes": int(len(df)), "kept": int((~df["rejected"]).sum()),
+        summary={"fixes": int(n_rows), "kept": int((~rejected).sum()),
                  "files": len(read_ok), "unreadable": len(errors),
                  "bad_records": int(sum(r["bad_records"] for r in file_reports)),
                  "window": wrep["mode"], "windows": len(wrep["windows"]), "cuts": len(wrep["cuts"]),
@@ -776,20 +936,22 @@ def ingest(
     )
     meta = StageMeta(stage="ingest", crs_epsg=epsg, frame=frame, history=[rec],
                      extra={"files": file_reports, "drifters": summaries, "windows": wrep})
-    return IngestResult(track=df, meta=meta, files=file_reports, drifters=summaries, errors=errors,
+    return IngestResult(columns=cols, meta=meta, files=file_reports, drifters=summaries, errors=errors,
                         windows=wrep["windows"], cuts=wrep["cuts"], spikes=wrep["spikes"])
 
 
-def _usable_per_file(df: pd.DataFrame, file_reports: list) -> None:
+def _usable_per_file(cols: dict, file_reports: list) -> None:
     """``usable`` fixes per file report; a file with none is a warning naming its main reasons."""
-    src = df["source"].to_numpy(dtype=object)
-    rej = df["rejected"].to_numpy(bool)
+    src = cols["source"]
+    rej = np.asarray(cols["rejected"], bool)
+    pos = {name: k for k, name in enumerate(src.names)}
     for fr in file_reports:
-        sel = src == Path(fr["file"]).name
+        k = pos.get(Path(fr["file"]).name)
+        sel = src.codes == k if k is not None else np.zeros(rej.size, bool)
         fr["usable"] = int(np.count_nonzero(sel & ~rej))
         if sel.any() and fr["usable"] == 0:
             log.warning("%s: no usable fix (%d fixes, all rejected: %s)", fr["file"], int(sel.sum()),
-                        _top_reasons(df.loc[sel]))
+                        _top_reasons(rej[sel], cols["flag"][sel]))
 
 
 def read_log(path: str | os.PathLike, **kwargs) -> pd.DataFrame:
