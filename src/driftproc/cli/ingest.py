@@ -49,7 +49,7 @@ def ingest(ctx, inputs, output, format, date, checksum, max_hdop, min_sats, depl
     1, nothing written.  A bad sheet: exit 2, nothing written.
     """
     from driftproc.io.sheet import SheetError
-    from driftproc.io.stagefile import check_output_path, write_stage
+    from driftproc.io.stagefile import check_output_path, write_stage_columns
     from driftproc.stages.ingest import IngestConfig, format_report
     from driftproc.stages.ingest import ingest as run_ingest
 
@@ -64,7 +64,8 @@ def ingest(ctx, inputs, output, format, date, checksum, max_hdop, min_sats, depl
     except SheetError as e:
         raise UsageLineError(str(e)) from None
     res.require_usable()
-    write_stage(res.track, output, meta=res.meta, overwrite=overwrite, inputs=inputs)
+    # straight from the numpy columns: pandas is never imported for an NMEA log (0.5-0.65 s)
+    write_stage_columns(res.columns, output, meta=res.meta, overwrite=overwrite, inputs=inputs)
     if as_json:
         click.echo(json.dumps({"output": output, "crs_epsg": res.crs_epsg, "files": res.files,
                                "drifters": res.drifters, "windows": res.windows, "cuts": res.cuts,

@@ -30,11 +30,14 @@ import csv
 import io
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from driftproc.errors import ConfigError
+
+if TYPE_CHECKING:  # pandas is imported when a sheet is read, not by importing SheetError (0.5 s)
+    import pandas as pd
 
 __all__ = ["SheetError", "read_sheet", "windows_by_drifter", "SHEET_COLUMNS", "TIME_EXAMPLE"]
 
@@ -53,6 +56,8 @@ class SheetError(ConfigError, ValueError):
 
 def _zone(tz, path: str):
     """The sheet's time zone as a pandas-usable tz (UTC, fixed offset or IANA zone)."""
+    import pandas as pd
+
     from driftproc.io.csvlog import _tz_offset_or_zone
 
     try:
@@ -99,6 +104,8 @@ def read_sheet(path, *, timezone=None) -> pd.DataFrame:
     '2024-03-01T00:47:00+00:00'
     >>> os.unlink(f.name)
     """
+    import pandas as pd
+
     p = Path(path)
     try:
         text = p.read_bytes().decode("utf-8-sig", errors="replace")
@@ -159,11 +166,14 @@ def read_sheet(path, *, timezone=None) -> pd.DataFrame:
 def windows_by_drifter(sheet: pd.DataFrame) -> dict[str, np.ndarray]:
     """Per drifter, its windows as an ``(k, 2)`` int64 array of UTC nanoseconds, overlaps merged.
 
+    >>> import pandas as pd
     >>> s = pd.DataFrame({"drifter": ["A", "A"], "deployed": pd.to_datetime([0, 50], unit="s", utc=True),
     ...                   "recovered": pd.to_datetime([100, 200], unit="s", utc=True)})
     >>> (windows_by_drifter(s)["A"] // 10**9).tolist()
     [[0, 200]]
     """
+    import pandas as pd
+
     out: dict[str, np.ndarray] = {}
     for did, g in sheet.groupby("drifter", sort=True):
         a = pd.DatetimeIndex(g["deployed"]).as_unit("ns").asi8

@@ -53,6 +53,7 @@ __all__ = [
     "sha256_file",
     "provenance_record",
     "write_stage",
+    "write_stage_columns",
     "read_stage",
     "read_meta",
     "atomic_write",
@@ -313,20 +314,134 @@ def write_stage(
     ``byte_stream_split`` + zstd (measured: 0.27 s and 37 MB per 1e6 x 10
     against 0.57 s and 46 MB for plain zstd).
     """
+    path = check_output_path(path, overwrite, inputs)
+    return _write_table(_arrow_table(df), path, meta)
+
+
+def _buffer(a: np.ndarray):
+    import pyarrow as pa
+
+    return pa.py_buffer(np.ascontiguousarray(a))
+
+
+def _bitmap(valid: np.ndarray):
+    """Arrow validity bitmap of a boolean array (None when nothing is missing)."""
+    if valid.all():
+        return None
+    return _buffer(np.packbits(valid, bitorder="little"))
+
+
+#: numpy dtype -> Arrow type (what ``pa.Table.from_pandas`` gives a numpy column)
+_ARROW_TYPES = {"float64": "float64", "float32": "float32", "int8": "int8", "int16": "int16", "int32": "int32",
+                "int64": "int64", "uint8": "uint8", "uint16": "uint16", "uint32": "uint32", "uint64": "uint64"}
+
+
+def _arrow_column(v) -> tuple[Any, dict] | None:
+    """One column as an Arrow array plus its pandas-metadata entry, or None (not a plain column).
+
+    Built from buffers (``pa.array`` of a numpy array imports pandas, 0.5 s): NaN floats and NaT
+    times become nulls as ``from_pandas`` makes them, strings are dictionary-encoded in order of
+    first use as ``dictionary_encode`` does.
+    """
+    import pyarrow as pa
+
+    from driftproc.io.base import Codes
+
+    if isinstance(v, Codes):
+        c = v.first_use()
+        enc = [str(x).encode() for x in c.names]
+        offsets = np.r_[0, np.cumsum([len(e) for e in enc], dtype=np.int64)].astype(np.int32)
+        names = pa.Array.from_buffers(pa.string(), len(enc), [None, _buffer(offsets), pa.py_buffer(b"".join(enc))])
+        idx = pa.Array.from_buffers(pa.int32(), len(c), [None, _buffer(c.codes.astype(np.int32))])
+        return pa.DictionaryArray.from_arrays(idx, names), {"pandas_type": "object", "numpy_type": "str",
+                                                              "metadata": None}
+    if not isinstance(v, np.ndarray) or v.ndim != 1:
+        return None
+    n = v.size
+    if v.dtype == np.dtype("datetime64[ns]"):
+        valid = ~np.isnat(v)
+        arr = pa.Array.from_buffers(pa.timestamp("ns", tz="UTC"), n, [_bitmap(valid), _buffer(v.view(np.int64))],
+                                    null_count=int(n - np.count_nonzero(valid)))
+        return arr, {"pandas_type": "datetimetz", "numpy_type": "datetime64[ns]", "metadata": {"timezone": "UTC"}}
+    if v.dtype == np.bool_:
+        arr = pa.Array.from_buffers(pa.bool_(), n, [None, _buffer(np.packbits(v, bitorder="little"))])
+        return arr, {"pandas_type": "bool", "numpy_type": "bool", "metadata": None}
+    name = _ARROW_TYPES.get(v.dtype.name) if v.dtype.byteorder in "=|" else None
+    if name is None:
+        return None
+    typ = getattr(pa, name)()
+    valid = ~np.isnan(v) if v.dtype.kind == "f" else np.ones(n, bool)
+    arr = pa.Array.from_buffers(typ, n, [_bitmap(valid), _buffer(v)], null_count=int(n - np.count_nonzero(valid)))
+    return arr, {"pandas_type": v.dtype.name, "numpy_type": v.dtype.name, "metadata": None}
+
+
+def _pandas_version() -> str:
+    from importlib.metadata import version
+
+    return version("pandas")
+
+
+def arrow_table_from_columns(cols: dict):
+    """The Arrow table :func:`write_stage` would make of ``columns_to_frame(cols)``, without pandas.
+
+    Same schema, values, nulls, dictionary encoding and ``pandas`` schema metadata (so
+    ``pd.read_parquet`` and :func:`read_stage` give the same DataFrame).  None when a column is
+    not a plain numpy column or :class:`~driftproc.io.base.Codes` (the caller then goes
+    through pandas).
+    """
+    import pyarrow as pa
+
+    arrays, entries = [], []
+    for c, v in cols.items():
+        got = _arrow_column(v)
+        if got is None:
+            return None
+        arr, entry = got
+        arrays.append(arr)
+        entries.append({"name": c, "field_name": c, **entry})
+    pandas_md = {"index_columns": [], "column_indexes": [], "columns": entries, "attributes": {},
+                 "creator": {"library": "pyarrow", "version": pa.__version__},
+                 "pandas_version": _pandas_version()}
+    table = pa.Table.from_arrays(arrays, names=list(cols))
+    return table.replace_schema_metadata({b"pandas": json.dumps(pandas_md).encode()})
+
+
+def write_stage_columns(
+    cols: dict,
+    path: str | os.PathLike,
+    *,
+    meta: StageMeta,
+    overwrite: bool = False,
+    inputs=(),
+) -> Path:
+    """:func:`write_stage` of numpy columns (:mod:`driftproc.io.base`), without importing pandas.
+
+    The file is the one ``write_stage(columns_to_frame(cols), ...)`` writes: same schema and
+    metadata, same values (``tests/io/test_stagefile_columns.py``).  Columns that are not plain
+    numpy arrays or :class:`~driftproc.io.base.Codes` (a pandas reader's extras) are written
+    through pandas.
+    """
+    table = arrow_table_from_columns(cols)
+    if table is None:
+        from driftproc.io.base import columns_to_frame
+
+        return write_stage(columns_to_frame(cols), path, meta=meta, overwrite=overwrite, inputs=inputs)
+    path = check_output_path(path, overwrite, inputs)
+    return _write_table(table, path, meta)
+
+
+def _write_table(table: pa.Table, path: Path, meta: StageMeta) -> Path:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    path = check_output_path(path, overwrite, inputs)
-    cols = dict(units_for(df.columns))
+    names = table.column_names
+    cols = dict(units_for(names))
     cols.update(meta.columns or {})
-    meta.columns = {c: cols.get(c, "") for c in df.columns}
-    table = _arrow_table(df)
+    meta.columns = {c: cols.get(c, "") for c in names}
     md = dict(table.schema.metadata or {})
     md[METADATA_KEY] = json.dumps(meta.to_json(), allow_nan=False).encode()
     table = table.replace_schema_metadata(md)
-    float_cols = [
-        f.name for f in table.schema if pa.types.is_floating(f.type)
-    ]
+    float_cols = [f.name for f in table.schema if pa.types.is_floating(f.type)]
 
     def _w(f):
         pq.write_table(
@@ -334,7 +449,7 @@ def write_stage(
             f,
             compression="zstd",
             use_byte_stream_split=float_cols or False,
-            use_dictionary=[c for c in ("drifter", "source") if c in table.column_names] or False,
+            use_dictionary=[c for c in ("drifter", "source") if c in names] or False,
         )
 
     return atomic_write(path, _w)

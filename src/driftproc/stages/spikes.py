@@ -39,7 +39,6 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-import pandas as pd
 
 __all__ = ["SpikeParams", "spike_mask", "running_median_time"]
 
@@ -99,6 +98,8 @@ def running_median_time(t_s: np.ndarray, x: np.ndarray, window_s: float, at=None
         return x[idx].copy()
     g = _grid(t, x)
     if g is None:
+        import pandas as pd  # a record too sparse for a grid only
+
         ix = pd.DatetimeIndex((t * 1e9).astype(np.int64).view("datetime64[ns]"))
         return (pd.Series(x, index=ix).rolling(pd.Timedelta(seconds=float(window_s)), center=True,
                                                min_periods=1, closed="both").median().to_numpy()[idx])
