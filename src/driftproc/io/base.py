@@ -95,12 +95,19 @@ class Codes:
         rank[order] = np.arange(len(self.names))
         return rank[self.codes] if self.names else np.zeros(0, np.int64)
 
+    def used(self) -> np.ndarray:
+        """Indices of the names some row uses, ascending (``np.unique`` would import numpy.ma: 10-15 ms)."""
+        return np.flatnonzero(np.bincount(self.codes, minlength=len(self.names)))
+
     def first_use(self) -> Codes:
         """The same strings, names renumbered in order of first appearance (``pd.factorize`` order)."""
         if not self.codes.size:
             return Codes(self.codes.astype(np.int32), [])
-        u, first = np.unique(self.codes, return_index=True)
-        u = u[np.argsort(first)]
+        n = self.codes.size
+        first = np.full(len(self.names), n, np.int64)
+        first[self.codes[::-1]] = np.arange(n - 1, -1, -1)  # repeated indices: the last write (smallest) stays
+        u = self.used()
+        u = u[np.argsort(first[u], kind="stable")]
         remap = np.full(len(self.names), -1, np.int32)
         remap[u] = np.arange(u.size, dtype=np.int32)
         return Codes(remap[self.codes], [self.names[k] for k in u])

@@ -61,6 +61,7 @@ _NMEA_RE = re.compile(rb"\$(?:[A-Z]{2}[A-Z]{3}|P[A-Z]{3,4})[,*]")
 _NMEA_POS_RE = re.compile(rb"\$[A-Z]{2}(GGA|RMC|GLL|GNS)[A-Z]?,")
 _BOMS = (codecs.BOM_UTF8, codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)
 _TEXT_BYTES = frozenset(range(0x20, 0x7F)) | {0x09, 0x0A, 0x0D} | frozenset(range(0x80, 0x100))
+_TEXT_BYTES_B = bytes(sorted(_TEXT_BYTES))
 _DELIMITERS = (",", ";", "\t", "|")
 #: C0 control bytes and DEL, except tab, LF and CR
 _CONTROL = bytes(b for b in range(0x20) if b not in (0x09, 0x0A, 0x0D)) + b"\x7f"
@@ -121,7 +122,7 @@ def _decode_text(buf: bytes) -> str | None:
     n_control = len(unpadded) - len(stripped)
     if not stripped.strip() or n_control > 0.05 * len(unpadded):
         return None
-    non_text = sum(1 for b in stripped if b not in _TEXT_BYTES)
+    non_text = len(stripped.translate(None, _TEXT_BYTES_B))  # C loop (a Python one: 6 ms per sniff)
     if non_text > 0.01 * len(stripped):
         return None
     if stripped.startswith(codecs.BOM_UTF8):

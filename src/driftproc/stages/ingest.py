@@ -838,7 +838,7 @@ def ingest(
         for w in res.warnings:
             log.warning("%s", w if f.name in w else f"{f.name}: {w}")
         dr = cols["drifter"]
-        used = np.unique(dr.codes)
+        used = dr.used()
         file_reports.append({
             "file": str(f), "format": res.format, "records": res.n_records,
             "bad_records": res.n_bad, "bad_by_reason": dict(res.bad_reasons),
@@ -893,7 +893,7 @@ def ingest(
         far = ok & (np.abs(((lon - cm + 180) % 360) - 180) > 9)  # beyond the neighbouring zones
         if far.any():
             dr = cols["drifter"]
-            names = sorted({dr.names[k] for k in np.unique(dr.codes[far]).tolist()})
+            names = sorted({dr.names[k] for k in dr.take(np.flatnonzero(far)).used().tolist()})
             log.warning("fixes of %s lie more than 9 deg of longitude from the central meridian of "
                         "EPSG:%d (the deployment's median zone): their UTM coordinates are distorted; "
                         "ingest far-apart logs separately or set [ingest] epsg",
