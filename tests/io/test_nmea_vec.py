@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from driftproc.io import nmea
-from driftproc.io._nmea_vec import scan_sentences
+from driftproc.io._nmea_vec import merge_sentences, scan_sentences
 
 from .test_nmea_engines import EDGE, _mutate
 
@@ -155,3 +155,58 @@ def test_fuzzed():
     for k in range(150):
         data = _mutate(seeds[k % len(seeds)], rng)
         _same(data, int(rng.integers(0, 3)))
+
+
+# ----------------------------------------------------------------------------- merge
+def _same_merge(data: bytes, ck: int) -> None:
+    try:
+        s, _ = _kernel(data, ck)
+    except (OverflowError, ValueError):
+        return
+    ref = nmea._merge_sentences(nmea._merge, s, as_lists=True)
+    got = merge_sentences(s)
+    assert got.keys() == ref.keys()
+    for k, v in ref.items():
+        assert got[k].dtype == v.dtype, k
+        assert got[k].tobytes() == v.tobytes(), (k, got[k], v)
+
+
+def _interleaved() -> bytes:
+    """Sentences of one epoch in every order the merge rules depend on (GGA/GNS/RMC/GLL/ZDA/GSA/GST)."""
+    rng = np.random.default_rng(5)
+    pool = [
+        b"GPGGA,{t},4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,",
+        b"GPGGA,{t},4807.138,N,01131.100,E,,,,,M,46.9,M,,",
+        b"GPGGA,{t},,,,,0,00,99.99,,,,,,",
+        b"GNGNS,{t},4807.039,N,01131.001,E,AN,12,0.8,545.0,46.9,,,V",
+        b"GNGNS,{t},4807.039,N,01131.001,E,NN,,,,46.9,,,V",
+        b"GPRMC,{t},A,4807.040,N,01131.002,E,022.4,084.4,230394,003.1,W,E",
+        b"GPRMC,{t},V,,,,,,,230394,,,N",
+        b"GPRMC,{t},A,4807.040,N,01131.002,E,,,,,,S",
+        b"GPGLL,4807.041,N,01131.003,E,{t},A,A",
+        b"GPGLL,4807.141,N,01131.103,E,{t},V",
+        b"GPZDA,{t},24,03,1994,00,00",
+        b"GPGSA,A,3,04,05,,09,12,,,24,,,,,2.5,1.3,2.1",
+        b"GPGSA,A,2,04",
+        b"GPGST,{t},1.1,2.2,3.3,45.0,0.7,0.9,1.5",
+        b"GPGGA,,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,",
+    ]
+    lines = [_ck(pool[11])]  # a GSA before any epoch
+    for e in range(400):
+        t = b"1200%02d.00" % (e % 60) if e % 7 else b"1200%02d.00" % ((e - 1) % 60)
+        for k in rng.choice(len(pool), int(rng.integers(1, 7))):
+            lines.append(_ck(pool[k].replace(b"{t}", t)))
+    return b"\r\n".join(lines) + b"\r\n"
+
+
+def test_merge_matches_kernel():
+    _same_merge(_interleaved(), 0)
+    _same_merge(b"", 0)
+    _same_merge(_ck(b"GPGSA,A,3,04"), 0)
+    _same_merge(_boundary_buffer(), 2)
+    _same_merge(b"".join(EDGE), 2)
+    for i, f in enumerate(_logs()):
+        _same_merge(f.read_bytes()[:40_000], i % 3)
+    rng = np.random.default_rng(12)
+    for _ in range(100):
+        _same_merge(_mutate(_interleaved()[:6000], rng), int(rng.integers(0, 3)))

@@ -27,7 +27,7 @@ import numpy as np
 from driftproc.io import nmea as _n
 from driftproc.schema import KNOT_MS
 
-__all__ = ["scan_sentences"]
+__all__ = ["scan_sentences", "merge_sentences"]
 
 _HEX = np.full(256, -1, np.int16)
 for _i, _c in enumerate(b"0123456789"):
@@ -431,3 +431,107 @@ def scan_sentences(data: bytes, ck_mode: int, counts: np.ndarray) -> dict[str, n
     key = np.r_[sent_line, line_idx[:m]]
     order = np.argsort(key, kind="stable")
     return {k: np.concatenate([fast[k], sl[k][:m]])[order] for k, _ in fields}
+
+
+# ----------------------------------------------------------------------------- merge
+def _last(E, mask, values, ne, fill, dtype):
+    """Per epoch, ``values`` at the last sentence where ``mask`` (``fill`` where none)."""
+    out = np.full(ne, fill, dtype)
+    idx = np.flatnonzero(mask)
+    out[E[idx]] = values[idx]  # repeated epochs: the last write stays
+    return out
+
+
+def _first(E, mask, values, ne, fill, dtype):
+    """Per epoch, ``values`` at the first sentence where ``mask`` (``fill`` where none)."""
+    out = np.full(ne, fill, dtype)
+    idx = np.flatnonzero(mask)[::-1]
+    out[E[idx]] = values[idx]
+    return out
+
+
+def _has(E, mask, ne):
+    return np.bincount(E[mask], minlength=ne) > 0
+
+
+def _set_or_first(E, always, cond, values, ne, fill, dtype):
+    """The kernel's ``set`` (always) / ``set if unset`` (cond) pair, where a set value is never unset.
+
+    The last ``always`` sentence wins; without one, the first ``cond`` sentence.
+    """
+    a = _last(E, always, values, ne, fill, dtype)
+    c = _first(E, cond, values, ne, fill, dtype)
+    return np.where(_has(E, always, ne), a, c)
+
+
+def merge_sentences(s: dict) -> dict[str, np.ndarray]:
+    """:func:`~driftproc.io.nmea._merge` of sentence columns, vectorised: the epochs, same values and dtypes.
+
+    A sentence with a time of day opens an epoch when its time differs from the previous timed
+    sentence's (timed sentences without a time are skipped); GSA joins the current epoch.  Each
+    epoch field is then the kernel's rule as a reduction over the epoch's sentences in order
+    (``_set_or_first`` for "GGA sets, GNS only fills", "RMC sets, ZDA only fills", ...).
+    """
+    fields = _n._EPOCH_FIELDS
+    typ = s["typ"].astype(np.int64)
+    tod = s["tod"]
+    nsent = typ.size
+    gsa = typ == _n.T_GSA
+    timed = ~gsa & (tod >= 0)
+    vt = np.flatnonzero(timed)
+    if not vt.size:
+        return {k: np.empty(0, dt) for k, dt in fields}
+    tv = tod[vt]
+    new = np.r_[True, tv[1:] != tv[:-1]]
+    ep_vt = np.cumsum(new) - 1
+    ne = int(ep_vt[-1]) + 1
+    ep = np.full(nsent, -1, np.int64)
+    ep[vt] = ep_vt
+    np.maximum.accumulate(ep, out=ep)
+    inc = np.flatnonzero(timed | (gsa & (ep >= 0)))
+    E = ep[inc]
+    t = typ[inc]
+    col = {k: v[inc] for k, v in s.items()}
+    is_ = {name: t == code for name, code in (("gga", _n.T_GGA), ("gns", _n.T_GNS), ("rmc", _n.T_RMC),
+                                               ("gll", _n.T_GLL), ("zda", _n.T_ZDA), ("gsa", _n.T_GSA),
+                                               ("gst", _n.T_GST))}
+    out: dict[str, np.ndarray] = {}
+    out["tod"] = _first(E, t != _n.T_GSA, col["tod"], ne, -1, np.int64)
+    types = np.zeros(ne, np.int32)
+    for code in range(8):
+        types |= np.where(_has(E, t == code, ne), np.int32(1 << code), np.int32(0))
+    out["types"] = types
+    out["gsa"] = _last(E, is_["gsa"] & (col["q"] >= 0), col["q"], ne, -1, np.int8)
+    # position: the lowest priority number wins, the first of equals
+    p = _n._POS_PRI[t].astype(np.int64)
+    cand = np.flatnonzero(~is_["gsa"] & ~np.isnan(col["lat"]) & ~np.isnan(col["lon"]))
+    order = cand[np.lexsort((cand, p[cand], E[cand]))]
+    win = order[np.r_[True, E[order][1:] != E[order][:-1]]] if order.size else order
+    out["ppri"] = np.full(ne, 99, np.int8)
+    out["ppri"][E[win]] = p[win]
+    out["lat"] = np.full(ne, np.nan)
+    out["lat"][E[win]] = col["lat"][win]
+    out["lon"] = np.full(ne, np.nan)
+    out["lon"][E[win]] = col["lon"][win]
+    # fix quality: GGA sets (even -1), GNS and RMC's E/M/S mode fill only while unset
+    mode = col["mode"]
+    ems = is_["rmc"] & ((mode == 69) | (mode == 77) | (mode == 83))
+    qv = np.where(ems, np.where(mode == 69, 6, np.where(mode == 77, 7, 8)), col["q"]).astype(np.int64)
+    pos = np.arange(inc.size)
+    last_gga = _last(E, is_["gga"], pos, ne, -1, np.int64)
+    q0 = _last(E, is_["gga"], qv, ne, -1, np.int64)
+    fill_q = (is_["gns"] | ems) & (qv >= 0) & (pos > last_gga[E])
+    q1 = _first(E, fill_q, qv, ne, -1, np.int64)
+    out["q"] = np.where(q0 >= 0, q0, np.where(_has(E, fill_q, ne), q1, q0)).astype(np.int8)
+    for k, miss, dt in (("ns", None, np.int16), ("hdop", "nan", np.float32), ("alt", "nan", np.float64)):
+        v = col[k]
+        ok = (v >= 0) if miss is None else ~np.isnan(v)
+        out[k] = _set_or_first(E, is_["gga"] & ok, is_["gns"] & ok, v, ne, -1 if miss is None else np.nan, dt)
+    rmc_date = is_["rmc"] & (col["date"] >= 0)
+    out["date"] = _set_or_first(E, rmc_date, is_["zda"] & (col["date"] >= 0), col["date"], ne, -1, np.int32)
+    out["sog"] = _last(E, is_["rmc"], col["sog"], ne, np.nan, np.float32)
+    out["cog"] = _last(E, is_["rmc"], col["cog"], ne, np.nan, np.float32)
+    st = np.where(is_["rmc"] & (mode == 78), 0, col["stat"]).astype(np.int8)
+    out["stat"] = _set_or_first(E, is_["rmc"] & (st >= 0), is_["gll"] & (st >= 0), st, ne, -1, np.int8)
+    out["hacc"] = _last(E, is_["gst"] & ~np.isnan(col["hacc"]), col["hacc"], ne, np.nan, np.float32)
+    return {k: out[k].astype(dt, copy=False) for k, dt in fields}

@@ -37,7 +37,8 @@ does not fit the narrower integer column numpy would cast it to.  Within the pla
 engine the well-formed lines (``$...*hh`` and nothing else) of GGA, RMC, GLL, ZDA, GSA, GST
 and the only-counted types are decoded with whole-array numpy operations that do the kernels'
 arithmetic (:mod:`driftproc.io._nmea_vec`, ~5x faster than ``_scan`` byte by byte); every
-other line goes through ``_scan`` itself.
+other line goes through ``_scan`` itself; the sentences are merged into epochs by
+``_merge``'s rules as whole-array reductions.
 """
 
 from __future__ import annotations
@@ -802,8 +803,10 @@ def _parse_chunk(data: bytes, final: bool, ck_mode: int, counts: np.ndarray, eng
     if engine == "python":
         c = np.zeros(N_COUNTS, np.int64)
         try:
-            if final:  # whole lines: well-formed ones decoded vectorised (io/_nmea_vec.py)
-                ep, used = _merge_sentences(_merge, _scan_lines(bytes(data), ck_mode, c), as_lists=True), len(data)
+            if final:  # whole lines: scanned (well-formed lines) and merged vectorised, io/_nmea_vec.py
+                from driftproc.io._nmea_vec import merge_sentences
+
+                ep, used = merge_sentences(_scan_lines(bytes(data), ck_mode, c)), len(data)
             else:
                 ep, used = _run_kernels(_scan, _merge, bytes(data), final, ck_mode, c, as_lists=True)
         except (OverflowError, ValueError):
