@@ -74,9 +74,10 @@ DAY_NS = 86400 * NS_PER_S
 
 #: up to this many bytes per process are parsed by the kernels run as plain Python, the rest by
 #: the same kernels compiled with numba (see "Two engines" in the module docstring).  Measured
-#: (docs/processing.md section 7): plain Python costs ~0.55 s of CPU per MB; importing numba and
-#: loading its cached kernels ~0.8-1.2 s per process, so the two cost the same near 1.5-2 MB.
-PYTHON_MAX_BYTES = 3 << 19  # 1.5 MiB
+#: (2-core machine, loaded): the plain-Python engine with its vectorised route costs ~0.1 s of
+#: CPU per MB (0.55 s before it) and ~35 MB of memory per MB; importing numba and loading its
+#: cached kernels 1.0-1.4 s per process.  4 MiB keeps plain Python well below that cost.
+PYTHON_MAX_BYTES = 4 << 20  # 4 MiB
 ENGINES = ("auto", "python", "numba")
 #: files above this size get a progress bar (stderr on a terminal, not with -q)
 PROGRESS_MIN_BYTES = 64 << 20
