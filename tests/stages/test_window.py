@@ -238,3 +238,24 @@ def test_the_chain_treats_rejected_spikes_as_dropouts_and_reports_no_fast_surfin
     assert inside.all()  # no velocity outside the sheet's windows
     surf = out.reports["surfing"]
     assert all(e["max_speed_m_s"] <= surf["max_speed_m_s"] for e in surf["events"])
+
+
+def test_median_is_numpys_median():
+    """window.median (no numpy.ma import) returns np.median's value bit for bit: ties, NaN, -0.0, float32."""
+    from driftproc.stages.window import median
+
+    rng = np.random.default_rng(0)
+    for n in [*range(1, 30), 599, 600, 601, 1001]:
+        for dt in (np.float64, np.float32):
+            for rep in range(12):
+                a = (rng.standard_normal(n) * 10.0 ** rng.integers(-3, 6)).astype(dt)
+                if rep % 4 == 0:
+                    a = np.round(a)
+                if rep % 5 == 1 and n > 1:
+                    a[rng.integers(0, n)] = np.nan
+                if rep % 6 == 2:
+                    a = -np.abs(np.round(a * 1e-9))  # -0.0 values
+                got, want = median(a), np.median(a)
+                assert type(got) is type(want)
+                assert np.asarray(got).tobytes() == np.asarray(want).tobytes(), (n, dt, got, want)
+    assert median(np.array([3, 1, 2])) == np.median(np.array([3, 1, 2]))  # integers: np.median itself

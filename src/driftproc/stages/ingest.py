@@ -48,6 +48,7 @@ from driftproc.errors import ConfigError, DriftprocError, InputError, ParseError
 from driftproc.io.base import NAT, Codes, ReadResult, columns_to_frame, concat_columns, frame_to_columns, take_columns
 from driftproc.io.stagefile import StageMeta, provenance_record
 from driftproc.schema import COLUMNS, DEFAULT_REJECT, Flag, flag_names, flags_from_names
+from driftproc.stages.window import median
 
 __all__ = ["IngestConfig", "IngestResult", "ingest", "read_log", "read_file", "format_report",
            "apply_qc", "apply_windows", "expand_inputs", "WINDOW_MODES"]
@@ -557,7 +558,7 @@ def _drifter_summary(name: str, t_all: np.ndarray, rejected: np.ndarray, flag: n
     if kept_t.size >= 2:
         t = kept_t
         dt = np.diff(t) / 1e9
-        med = float(np.median(dt))
+        med = float(median(dt))
         out["start"] = _iso(t[0])
         out["end"] = _iso(t[-1])
         out["duration_s"] = float((t[-1] - t[0]) / 1e9)
@@ -881,10 +882,10 @@ def ingest(
     if cfg.epsg is not None:
         epsg = int(cfg.epsg)
     elif ok.any():
-        epsg = geo.utm_epsg(float(np.median(lat[ok])), float(np.median(lon[ok])))
+        epsg = geo.utm_epsg(float(median(lat[ok])), float(median(lon[ok])))
     elif np.isfinite(lat).any():
         fin = np.isfinite(lat) & np.isfinite(lon)
-        epsg = geo.utm_epsg(float(np.median(lat[fin])), float(np.median(lon[fin])))
+        epsg = geo.utm_epsg(float(median(lat[fin])), float(median(lon[fin])))
     else:
         epsg = None
     if epsg is not None and cfg.epsg is None and ok.any():

@@ -40,6 +40,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from driftproc.stages.window import median
+
 __all__ = ["SpikeParams", "spike_mask", "running_median_time"]
 
 
@@ -66,7 +68,7 @@ def _grid(t: np.ndarray, x: np.ndarray):
     either side.  None when the record is too sparse for a grid (more than
     four slots per fix).
     """
-    dt = float(np.median(np.diff(t)))
+    dt = float(median(np.diff(t)))
     if not dt > 0:
         return None
     slot = np.rint((t - t[0]) / dt).astype(np.int64)
@@ -117,7 +119,7 @@ def _median_near(t: np.ndarray, xs: tuple[np.ndarray, ...], window_s: float, idx
     """
     from driftproc.stages.window import median_at
 
-    dt = float(np.median(np.diff(t)))
+    dt = float(median(np.diff(t)))
     slot = np.rint((t - t[0]) / dt).astype(np.int64)
     n_slots = int(slot[-1]) + 1
     k = max(int(round(window_s / dt)), 1) | 1

@@ -73,6 +73,7 @@ Thresholds and their measured effect: docs/processing.md, "Deployment windows".
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -154,6 +155,29 @@ def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
+def median(a) -> Any:
+    """``np.median`` of a 1-D array, the same value, without importing ``numpy.ma``.
+
+    ``np.median`` imports ``numpy.ma`` for its NaN check (20-25 ms of a 0.5-s command);
+    here the order statistics come from the same ``np.partition`` and the middle two are
+    averaged as ``np.mean`` does (``(0.0 + a + b) / 2``); NaN when the array holds one.  Empty
+    or non-float input goes to ``np.median``.
+
+    >>> median(np.array([3.0, 1.0, 2.0, 10.0])), median(np.array([1.0, np.nan]))
+    (np.float64(2.5), np.float64(nan))
+    """
+    a = np.asarray(a)
+    n = a.size
+    if n == 0 or a.dtype.kind != "f" or a.ndim != 1:
+        return np.median(a)
+    h = n // 2
+    part = np.partition(a, [h - 1, h, n - 1] if n % 2 == 0 else [h, n - 1])
+    if np.isnan(part[-1]):
+        return part[-1]
+    # np.mean sums from +0.0 (so a median of -0.0 values is +0.0), then divides by the count
+    return (0.0 + part[h - 1] + part[h]) / 2 if n % 2 == 0 else (0.0 + part[h]) / 1
+
+
 def median_at(x: np.ndarray, k: int, idx: np.ndarray) -> np.ndarray:
     """Centred running median of ``x`` over ``k`` samples (odd), evaluated at indices ``idx`` only.
 
@@ -177,7 +201,7 @@ def median_at(x: np.ndarray, k: int, idx: np.ndarray) -> np.ndarray:
     for j in np.flatnonzero(~inner):  # at most k indices at the two ends
         i = int(idx[j])
         r = min(i, n - 1 - i, h)
-        out[j] = np.median(x[i - r: i + r + 1])
+        out[j] = median(x[i - r: i + r + 1])
     return out
 
 
@@ -192,7 +216,7 @@ def robust_positions(t_s, e, n, *, smooth_s: float = 11.0, at=None) -> tuple[np.
     [0.0, 1.0, 2.0, 4.0, 5.0, 5.0, 6.0]
     """
     t = np.asarray(t_s, float)
-    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    dt = float(median(np.diff(t))) if t.size > 1 else 1.0
     k = max(int(round(smooth_s / max(dt, 1e-3))), 1) | 1
     idx = np.arange(t.size) if at is None else np.asarray(at)
     return median_at(e, k, idx), median_at(n, k, idx)
@@ -237,7 +261,7 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
         return np.ones(m_full, bool), np.zeros(m_full, np.int8), []
     # the features live on scales of 10 s and more: evaluate them on every `dec`-th robust
     # position (about one per 5 s), then carry each fix's label from its sample
-    dt = float(np.median(np.diff(t_full)))
+    dt = float(median(np.diff(t_full)))
     dec = max(int(round(5.0 / max(dt, 1e-3))), 1)
     sub = np.arange(0, m_full, dec)
     if sub[-1] != m_full - 1:
@@ -280,7 +304,7 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
     sa_, sb_ = _runs(still)
     for a, b in zip(sa_, sb_):  # a few runs per day
         core = still_c[a:b]
-        ce, cn = np.median(pe[a:b][core]), np.median(pn[a:b][core])
+        ce, cn = median(pe[a:b][core]), median(pn[a:b][core])
         near = np.flatnonzero(np.hypot(pe[a:b] - ce, pn[a:b] - cn) <= 2 * p.still_radius_m)
         if near.size:
             still[a: a + near[0]] = False
