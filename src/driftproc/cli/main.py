@@ -9,7 +9,14 @@ from __future__ import annotations
 
 import importlib
 import logging
+import os
 import sys
+
+# numpy's OpenBLAS starts a worker thread per core when numpy is imported (measured on 2 cores:
+# `import numpy` 0.20 s wall and 0.27 s CPU, against 0.14 s and 0.12 s on one thread).  driftproc
+# does no large linear algebra (3 x 3 rotations, small products), so the command line runs BLAS on
+# one thread unless the user says otherwise; it must be set before numpy is first imported.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import click
 
