@@ -351,6 +351,7 @@ def run_deployment(
         ``file``: a bad config, an existing output, no readable input or no
         usable fix, a stage's error, a failed write.
     """
+    from driftproc._memory import release_free_memory
     from driftproc.io.stagefile import atomic_write, sha256_file, write_stage
     from driftproc.stages.chain import apply_stage
 
@@ -386,6 +387,7 @@ def run_deployment(
         _abandon(marker, created)
         raise RunFailed(f"no usable fix in {', '.join(paths)} ({_rejection_reasons(res)}); nothing written",
                         "ingest", ", ".join(paths))
+    release_free_memory()  # the readers' buffers are gone
     stage_text = {"ingest": ingest.format_report(res)}
     log.info("%s", stage_text["ingest"])
     step("ingest")
@@ -444,6 +446,7 @@ def run_deployment(
             if keep_stages or name == processing_stages()[-1]:
                 p = out / spec.file
                 pending.append((name, p, pool.submit(_write, df, p, meta, [])))
+            release_free_memory()  # the previous stage's table is gone: give its pages back
             step(name)
         summary = _summary(paths, out, res, ing_sum, reports, frames["velocity"], meta, keep_stages)
         text = format_summary(summary)

@@ -1,0 +1,50 @@
+"""Give the heap pages freed by a finished stage back to the operating system.
+
+A run passes several 100-250 MB tables from stage to stage (1e6 epochs).  glibc keeps the
+memory of freed numpy arrays in its heap (its mmap threshold grows to 32 MB after the first
+large free, so 8 MB columns come from the heap), and the next stage's tables do not always fit
+the holes: measured on a 1e6-epoch ``run`` without figures, the resident size climbed to
+0.89 GB while the live Python and numpy allocations (tracemalloc) never exceeded 0.48 GB.
+``malloc_trim(0)`` after each stage returns the free pages (``madvise``), which lowered that
+run's peak to 0.84 GB and its resident size after the chain from 0.89 to 0.63 GB, with no
+measurable change of time.  Fixing the mmap threshold instead (``M_MMAP_THRESHOLD``) lowered
+the peak as much but cost 2 s of system time in page faults.
+
+Elsewhere than glibc (macOS, Windows, musl) this is a no-op.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import functools
+import sys
+
+__all__ = ["release_free_memory"]
+
+
+@functools.cache
+def _malloc_trim():
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        trim = libc.malloc_trim
+    except (OSError, AttributeError):  # not glibc
+        return None
+    trim.argtypes = [ctypes.c_size_t]
+    trim.restype = ctypes.c_int
+    return trim
+
+
+def release_free_memory() -> bool:
+    """Return freed heap memory to the OS (glibc ``malloc_trim(0)``); False where unavailable.
+
+    >>> isinstance(release_free_memory(), bool)
+    True
+    """
+    trim = _malloc_trim()
+    if trim is None:
+        return False
+    trim(0)
+    return True
