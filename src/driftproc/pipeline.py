@@ -308,6 +308,7 @@ def run_deployment(
     keep_frames: bool = True,
     on_step: Callable[[str], None] | None = None,
     config_source: str | None = None,
+    figure_worker: bool = False,
 ) -> RunResult:
     """Raw logs -> ingest -> gaps -> surfing -> filter -> velocity, with summary and figure, into ``outdir``.
 
@@ -338,6 +339,10 @@ def run_deployment(
         Called with each step's name when it is done (a progress bar).
     config_source : str, optional
         The config's name in messages (default: its path, or ``config``).
+    figure_worker : bool
+        Draw the figures in a forked process that imports matplotlib while the chain runs
+        (:mod:`driftproc._figworker`; small inputs on Linux only, else in this process).  The
+        command line turns it on; a library caller with threads of its own should not fork.
 
     Returns
     -------
@@ -351,10 +356,6 @@ def run_deployment(
         ``file``: a bad config, an existing output, no readable input or no
         usable fix, a stage's error, a failed write.
     """
-    from driftproc._memory import release_free_memory
-    from driftproc.io.stagefile import atomic_write, sha256_file, write_stage
-    from driftproc.stages.chain import apply_stage
-
     paths = [str(i) for i in inputs]
     out = Path(outdir)
     step = on_step or (lambda name: None)
@@ -368,6 +369,39 @@ def run_deployment(
         marker, overwrite = _prepare_outdir(out, names, overwrite)
     except DriftprocError as e:
         raise RunFailed(str(e), "outputs", str(out)) from None
+
+    worker = _start_figure_worker(paths) if figure and figure_worker else None
+    try:
+        return _run(paths, out, tables, source, names, created, marker, overwrite, figure, local_frame,
+                    keep_stages, keep_frames, step, worker)
+    finally:
+        if worker is not None:
+            worker.close()
+
+
+def _start_figure_worker(paths: list[str]):
+    from driftproc._figworker import FigureWorker, worker_wanted
+
+    size = 0
+    for p in map(Path, paths):
+        try:
+            size += sum(f.stat().st_size for f in p.iterdir() if f.is_file()) if p.is_dir() else p.stat().st_size
+        except OSError:
+            continue  # the ingest names what cannot be read
+    if not worker_wanted(size):
+        return None
+    try:
+        return FigureWorker()
+    except OSError as e:  # cannot fork (limits): draw in-process
+        log.debug("no figure worker: %s", e)
+        return None
+
+
+def _run(paths, out, tables, source, names, created, marker, overwrite, figure, local_frame, keep_stages,
+         keep_frames, step, worker) -> RunResult:
+    from driftproc._memory import release_free_memory
+    from driftproc.io.stagefile import atomic_write, sha256_file, write_stage
+    from driftproc.stages.chain import apply_stage
 
     # ingest first: nothing but the marker is written before the logs proved usable
     ingest = stage_spec("ingest")
@@ -457,11 +491,17 @@ def run_deployment(
         except DriftprocError as e:
             raise RunFailed(str(e), "summary", str(out / "summary.txt")) from None
         if figure:
-            _figures(out, frames["velocity"], marks, summary, paths, local_frame, meta)
-            written.extend(out / n for n in FIGURE_FILES)
-            step("figure")
+            jobs = _figure_jobs(out, frames["velocity"], marks, summary, paths, local_frame, meta)
+            sent = worker is not None and worker.submit(jobs)
+            if not sent:
+                _draw(jobs, {})
         while pending:  # the velocity file: raise its error here, if any
             _wait(*pending.pop(0))
+        if figure:
+            if sent:  # what the worker did not draw is drawn here
+                _draw(jobs, worker.collect())
+            written.extend(out / n for n in FIGURE_FILES)
+            step("figure")
         # summary.json last: its presence means the run finished
         try:
             atomic_write(out / "summary.json",
@@ -519,18 +559,34 @@ def _summary(inputs, out: Path, res, ing_sum: dict, reports: dict, velocity, met
     }
 
 
-def _figures(out: Path, velocity, marks, summary: dict, inputs, local_frame: bool, meta) -> None:
+def _figure_jobs(out: Path, velocity, marks, summary: dict, inputs, local_frame: bool, meta) -> list:
+    """The run's figures as ``(file name, draw function, args, kwargs)``."""
     from driftproc.plots.timeseries import save_timeseries_figure
     from driftproc.plots.trajectory import save_trajectory_figure
 
     title = f"{len(summary['drifters'])} drifter(s), {Path(str(inputs[0])).name}"
     windows = [(w["drifter"], w["start"], w["end"]) for w in summary.get("windows") or []] or None
-    for name, draw, kw in (
-        ("trajectory.png", save_trajectory_figure,
-         {"surfing": marks, "frame": meta.frame, "crs_epsg": meta.crs_epsg}),
-        ("timeseries.png", save_timeseries_figure, {"windows": windows}),
-    ):
-        try:
-            draw(velocity, out / name, local=local_frame, title=title, **kw)
-        except (DriftprocError, ValueError, OSError) as e:
-            raise RunFailed(str(e), "figure", str(out / name)) from None
+    common = {"local": local_frame, "title": title}
+    return [
+        ("trajectory.png", save_trajectory_figure, (velocity, out / "trajectory.png"),
+         {**common, "surfing": marks, "frame": meta.frame, "crs_epsg": meta.crs_epsg}),
+        ("timeseries.png", save_timeseries_figure, (velocity, out / "timeseries.png"), {**common, "windows": windows}),
+    ]
+
+
+def _draw(jobs: list, done: dict) -> None:
+    """Draw every job ``done`` does not answer; raise a figure's error as :class:`RunFailed`."""
+    for name, draw, args, kwargs in jobs:
+        if name in done:
+            err = done[name]
+        else:
+            try:
+                draw(*args, **kwargs)
+                err = None
+            except (DriftprocError, ValueError, OSError) as e:
+                err = e
+        if err is None:
+            continue
+        if isinstance(err, (DriftprocError, ValueError, OSError)):
+            raise RunFailed(str(err), "figure", str(args[1])) from None
+        raise err

@@ -57,6 +57,9 @@ class _Progress:
         if enabled:
             from tqdm import tqdm
 
+            # no monitor thread (it only unsticks bars that stall): the run forks its figure
+            # worker only from a single-threaded process
+            tqdm.monitor_interval = 0
             self.bar = tqdm(total=total, desc="driftproc run", unit="step", file=sys.stderr, leave=False)
 
     def __call__(self, name):
@@ -115,7 +118,7 @@ def run(ctx, inputs, output, format, deployments, window, figure, local_frame, v
     try:
         res = run_deployment(inputs, output, config=cfg, config_source=source, overwrite=overwrite,
                              figure=figure, local_frame=local_frame, keep_stages=keep_stages, keep_frames=False,
-                             on_step=bar)
+                             figure_worker=True, on_step=bar)
     except RunFailed as e:
         if e.stage == "config":  # a bad config is a usage error (exit 2), like a bad key in [run]
             raise click.BadParameter(str(e), param_hint="'--config'") from None

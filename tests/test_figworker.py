@@ -1,0 +1,116 @@
+"""driftproc._figworker: a run's figures drawn in a forked process, never lost when it fails."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+
+import pyarrow.parquet as pq
+import pytest
+
+from driftproc import _figworker
+from driftproc._figworker import MAX_INPUT_BYTES, FigureWorker, worker_wanted
+from driftproc.errors import RunFailed
+from driftproc.pipeline import _draw
+
+CAN_FORK = hasattr(os, "fork") and sys.platform.startswith("linux")
+
+
+def test_worker_wanted_follows_size_switch_and_threads(monkeypatch):
+    monkeypatch.setenv("DRIFTPROC_FIGURE_WORKER", "0")
+    assert worker_wanted(1000) is False
+    monkeypatch.delenv("DRIFTPROC_FIGURE_WORKER")
+    assert worker_wanted(MAX_INPUT_BYTES + 1) is False
+    single = threading.active_count() == 1
+    assert worker_wanted(1000) is (CAN_FORK and single)
+    monkeypatch.setenv("DRIFTPROC_FIGURE_WORKER", "1")
+    assert worker_wanted(MAX_INPUT_BYTES + 1) is (CAN_FORK and single)
+    # a second thread (a progress monitor, a Dask client, a notebook's) turns it off: no fork then
+    ev = threading.Event()
+    t = threading.Thread(target=ev.wait)
+    t.start()
+    try:
+        assert worker_wanted(1000) is False
+    finally:
+        ev.set()
+        t.join()
+
+
+def _record(calls, name):
+    def draw(*args, **kwargs):
+        calls.append(name)
+    return draw
+
+
+def test_draw_falls_back_in_process_for_what_the_worker_did_not_answer(tmp_path):
+    calls: list[str] = []
+    jobs = [("a.png", _record(calls, "a"), (None, tmp_path / "a.png"), {}),
+            ("b.png", _record(calls, "b"), (None, tmp_path / "b.png"), {})]
+    _draw(jobs, {"a.png": None})  # the worker drew a; b is drawn here
+    assert calls == ["b"]
+    _draw(jobs, {})  # the worker answered nothing (died, timed out): both drawn here
+    assert calls == ["b", "a", "b"]
+
+
+def test_draw_raises_a_figure_error_as_runfailed(tmp_path):
+    jobs = [("a.png", _record([], "a"), (None, tmp_path / "a.png"), {})]
+    with pytest.raises(RunFailed) as e:
+        _draw(jobs, {"a.png": ValueError("no drifters to plot")})
+    assert e.value.stage == "figure" and "a.png" in str(e.value.file)
+
+    def bad(*a, **k):
+        raise ValueError("no drifters to plot")
+
+    with pytest.raises(RunFailed, match="no drifters"):
+        _draw([("b.png", bad, (None, tmp_path / "b.png"), {})], {})
+
+
+@pytest.mark.skipif(not CAN_FORK, reason="the worker forks (Linux)")
+def test_the_child_runs_the_jobs_and_reports_each(monkeypatch, tmp_path):
+    from pathlib import Path
+
+    monkeypatch.setattr(_figworker, "_warm", lambda: None)
+    with FigureWorker(timeout_s=60) as w:
+        pid = w._proc.pid
+        assert pid != os.getpid()
+        assert w.submit([("a", Path.write_text, (tmp_path / "a.txt", "drawn"), {}),
+                         ("b", Path.read_text, (tmp_path / "missing.txt",), {})])
+        done = w.collect()
+    assert (tmp_path / "a.txt").read_text() == "drawn"
+    assert done["a"] is None
+    assert isinstance(done["b"], FileNotFoundError)  # the error comes back to be raised here
+
+
+@pytest.mark.skipif(not CAN_FORK, reason="the worker forks (Linux)")
+def test_a_dead_worker_answers_nothing(monkeypatch):
+    monkeypatch.setattr(_figworker, "_warm", lambda: None)  # nothing to import: the child waits at once
+    w = FigureWorker(timeout_s=20)
+    try:
+        w._proc.kill()
+        w._proc.join(5)
+        w.submit([("a.png", print, (), {})])  # may or may not reach the pipe; either way:
+        assert w.collect() == {}
+    finally:
+        w.close()
+    assert not w._proc.is_alive()
+
+
+@pytest.mark.skipif(not CAN_FORK, reason="the worker forks (Linux)")
+def test_cli_run_with_and_without_the_worker_writes_the_same_files(sample_data, tmp_path):
+    src = sample_data / "deployments" / "citybeach_b"
+    outs = {}
+    for w in ("1", "0"):
+        out = tmp_path / f"w{w}"
+        env = {**os.environ, "DRIFTPROC_FIGURE_WORKER": w}
+        r = subprocess.run([sys.executable, "-m", "driftproc.cli.main", "-q", "run", str(src), "-o", str(out),
+                            "--no-progress"], env=env, capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        outs[w] = out
+    for name in ("trajectory.png", "timeseries.png"):
+        assert (outs["1"] / name).read_bytes() == (outs["0"] / name).read_bytes(), name
+    a, b = (pq.read_table(outs[w] / "velocity.parquet") for w in ("1", "0"))
+    assert a.replace_schema_metadata(None).equals(b.replace_schema_metadata(None))
+    assert (outs["1"] / "summary.txt").read_text().replace("w1", "w0") == (outs["0"] / "summary.txt").read_text()
+    assert not list(outs["1"].glob(".*"))  # no temporary file left behind by the child
