@@ -33,7 +33,22 @@ from __future__ import annotations
 import types
 from collections.abc import Callable
 
-__all__ = ["KernelSet", "wrap_i64"]
+__all__ = ["KernelSet", "wrap_i64", "skip_numba_extensions"]
+
+_SKIP_EXTENSIONS = False
+
+
+def skip_numba_extensions() -> None:
+    """Do not load third-party numba extensions in this process (the command line's choice).
+
+    On its first compile or cache load numba imports every installed ``numba_extensions`` entry
+    point; with clouddrift installed that is awkward's, measured at 0.33 s of a 1e6-epoch
+    command's 1.0 s first kernel call.  driftproc's kernels use none, and a ``driftproc`` command
+    runs no one else's numba code, so :func:`driftproc.cli.main` turns them off; a library user's
+    process is left as it is.
+    """
+    global _SKIP_EXTENSIONS
+    _SKIP_EXTENSIONS = True
 
 
 def wrap_i64(v: int) -> int:
@@ -92,6 +107,15 @@ class KernelSet:
         """Name -> numba dispatcher of every kernel (imports numba on the first call)."""
         if self._compiled is None:
             from numba import njit
+
+            if _SKIP_EXTENSIONS:
+                try:  # numba's own guard: init_all() returns at once when it is set
+                    import numba.core.entrypoints as _ep
+
+                    if hasattr(_ep, "_already_initialized"):
+                        _ep._already_initialized = True
+                except ImportError:
+                    pass
 
             g = dict(self._globals)
             for name in self._identity:

@@ -164,5 +164,18 @@ def cli(ctx, verbose, quiet):
     configure_logging(verbose - quiet)
 
 
-if __name__ == "__main__":  # pragma: no cover
+def main() -> None:
+    """The ``driftproc`` console script: :func:`cli` in a process of its own.
+
+    A process that is only a driftproc command loads no third-party numba extension
+    (:func:`driftproc._jit.skip_numba_extensions`); :func:`cli` called in-process (a test's
+    CliRunner, a notebook) leaves the caller's numba as it is.
+    """
+    from driftproc._jit import skip_numba_extensions
+
+    skip_numba_extensions()
     cli()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
