@@ -140,3 +140,43 @@ def test_ceilings_are_validated(track):
         reject_surfing(g, max_speed_m_s=1.0)  # below the 2 m/s threshold
     with pytest.raises(ValueError, match="max_duration_s"):
         reject_surfing(g, max_duration_s=0)
+
+
+@pytest.mark.parametrize("onshore", [False, True])
+def test_all_segments_at_once_equal_segment_by_segment_bit_for_bit(onshore):
+    """The vectorised pass over every segment gives what window_velocity + surf_mask give per segment."""
+    from driftproc.stages.frame import frame_rotation
+    from driftproc.stages.gaps import detect_interval_s
+    from driftproc.stages.surfing import _segments_surf, window_velocity
+
+    rng = np.random.default_rng(7)
+    lens = rng.integers(2, 400, size=60)
+    lens[::7] = 2  # the shortest segments, and some with a half-second grid
+    dts = np.where(rng.random(60) < 0.3, 0.5, 1.0)
+    t_parts, e_parts, n_parts, t0 = [], [], [], 0.0
+    for L, dt in zip(lens, dts):
+        t_parts.append(t0 + dt * np.arange(L))
+        t0 = t_parts[-1][-1] + 50.0
+        # drift plus bores: runs faster than the threshold of varied length, some across ends
+        v = 0.2 + 3.0 * (rng.random(L) < 0.15).astype(float)
+        v = np.convolve(v, np.ones(3) / 3, mode="same")[:L]
+        e_parts.append(np.cumsum(v * dt) + rng.normal(0, 0.3, L))
+        n_parts.append(np.cumsum(0.1 * dt * np.ones(L)))
+    t_s, e, n_ = (np.concatenate(x) for x in (t_parts, e_parts, n_parts))
+    e[rng.integers(0, e.size, 20)] = np.nan  # holes inside segments
+    sb = np.cumsum(lens)
+    sa = sb - lens
+    R = frame_rotation(80.0) if onshore else None  # onshore ~east: the bores run onshore
+    d = np.array([detect_interval_s(t_s[a:b]) for a, b in zip(sa, sb)])
+    half = np.maximum(np.rint(4.0 / (2.0 * d)).astype(np.int64), 1)
+    mins = np.ceil(2.0 / d - 1e-9).astype(np.int64)
+    margins = np.rint(3.0 / d).astype(np.int64)
+    sp, mask, rows = _segments_surf(e, n_, t_s, sa, sb, half, mins, margins, 2.0, R)
+    assert np.array_equal(rows, np.arange(e.size))
+    assert mask.any() and not mask.all()
+    for i, (a, b) in enumerate(zip(sa, sb)):
+        vel = window_velocity(np.column_stack([e[a:b], n_[a:b]]), t_s[a:b], half_width=int(half[i]))
+        ref = vel @ R[0] if R is not None else np.hypot(vel[:, 0], vel[:, 1])
+        assert np.array_equal(sp[a:b], ref, equal_nan=True), i
+        want = surf_mask(ref, threshold_m_s=2.0, min_samples=int(mins[i]), margin_samples=int(margins[i]))
+        assert np.array_equal(mask[a:b], want), i

@@ -207,6 +207,58 @@ def surf_mask(speed_ms, *, threshold_m_s: float, min_samples: int, margin_sample
     return np.cumsum(sweep[:n]) > 0
 
 
+def _segments_surf(e, n_, t_s, sa, sb, half, min_samples, margins, thr, R):
+    """:func:`window_velocity` and :func:`surf_mask` of every segment ``[sa[i], sb[i])`` at once.
+
+    Gives the same values, bit for bit, as calling them segment by segment (the windows,
+    runs and margins are clipped at each segment's ends; a test compares the two).
+    Returns the window speed and the surfing mask over ``rows``, the rows of the segments.
+    """
+    lens = sb - sa
+    seg = np.repeat(np.arange(sa.size), lens)
+    rows = np.arange(lens.sum()) + np.repeat(sa - np.r_[0, np.cumsum(lens)[:-1]], lens)
+    first, last = sa[seg], sb[seg] - 1
+    h = half[seg]
+    lo = np.maximum(rows - h, first)
+    hi = np.minimum(rows + h, last)
+    span = t_s[hi] - t_s[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv = np.where(span > 0, span, np.nan)
+        ve = (e[hi] - e[lo]) / inv
+        vn = (n_[hi] - n_[lo]) / inv
+    if R is not None:  # the onshore component, as `vel @ R[0]` per segment (the same BLAS call)
+        sp = np.empty(rows.size)
+        off = np.r_[0, np.cumsum(lens)]
+        for i in range(sa.size):  # hundreds of segments, a 2-vector product each
+            a, b = off[i], off[i + 1]
+            sp[a:b] = np.column_stack([ve[a:b], vn[a:b]]) @ R[0]
+    else:
+        sp = np.hypot(ve, vn)
+    cand = np.nan_to_num(sp, nan=-np.inf) > thr
+    mask = np.zeros(rows.size, bool)
+    if not cand.any():
+        return sp, mask, rows
+    # runs of candidates, never across a segment boundary
+    start_seg = np.r_[True, seg[1:] != seg[:-1]]
+    end_seg = np.r_[seg[1:] != seg[:-1], True]
+    prev = np.r_[False, cand[:-1]] & ~start_seg
+    nxt = np.r_[cand[1:], False] & ~end_seg
+    a = np.flatnonzero(cand & ~prev)
+    b = np.flatnonzero(cand & ~nxt) + 1  # exclusive
+    sq = seg[a]
+    keep = (b - a) >= np.maximum(min_samples[sq], 1)
+    a, b, sq = a[keep], b[keep], sq[keep]
+    if a.size == 0:
+        return sp, mask, rows
+    off = np.r_[0, np.cumsum(lens)]
+    a = np.maximum(a - margins[sq], off[sq])
+    b = np.minimum(b + margins[sq], off[sq + 1])
+    sweep = np.zeros(rows.size + 1, np.int64)
+    np.add.at(sweep, a, 1)
+    np.add.at(sweep, b, -1)
+    return sp, np.cumsum(sweep[:-1]) > 0, rows
+
+
 def event_bounds(mask) -> tuple[np.ndarray, np.ndarray]:
     """Start and (exclusive) end indices of the true runs of a boolean array.
 
@@ -332,21 +384,18 @@ def reject_surfing(
     surf = np.zeros(n, bool)
     speed_all = np.full(n, np.nan)
     R = frame_rotation(float(shore_normal_deg)) if onshore and shore_normal_deg is not None else None
-    for a, b in zip(starts, stops):  # per segment; vectorised inside
-        if b - a < 2:
-            continue
-        tt = t_s[a:b]
-        dt = detect_interval_s(tt)
-        h = max(int(round(window_s / (2.0 * dt))), 1)
-        vel = window_velocity(np.column_stack([e[a:b], n_[a:b]]), tt, half_width=h)
-        sp = vel @ R[0] if R is not None else np.hypot(vel[:, 0], vel[:, 1])
-        speed_all[a:b] = sp
-        surf[a:b] = surf_mask(
-            sp,
-            threshold_m_s=thr,
-            min_samples=int(np.ceil(min_duration_s / dt - 1e-9)),
-            margin_samples=int(round(margin_s / dt)),
-        )
+    long_seg = (stops - starts) >= 2
+    sa, sb = starts[long_seg], stops[long_seg]
+    if sa.size:
+        # per segment only its interval and the window sizes; the arithmetic runs over all
+        # segments at once (a long record has hundreds: one call each cost 0.4 s at 1e6 rows)
+        dts = np.array([detect_interval_s(t_s[a:b]) for a, b in zip(sa, sb)])
+        half = np.maximum(np.rint(window_s / (2.0 * dts)).astype(np.int64), 1)
+        min_samples = np.ceil(min_duration_s / dts - 1e-9).astype(np.int64)
+        margins = np.rint(margin_s / dts).astype(np.int64)
+        sp, surf_rows, rows = _segments_surf(e, n_, t_s, sa, sb, half, min_samples, margins, thr, R)
+        speed_all[rows] = sp
+        surf[rows] = surf_rows
 
     # physics ceilings: faster than any bore is a spike, longer than any bore ride is transport
     ea, eb = event_bounds(surf)
