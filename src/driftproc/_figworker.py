@@ -52,7 +52,12 @@ def worker_wanted(input_bytes: int) -> bool:
 
 
 def _warm() -> None:
-    """Import matplotlib's Agg pyplot and load the default font (what a first figure pays)."""
+    """Import matplotlib's Agg pyplot and load the default font (what a first figure pays).
+
+    pandas too: the figures' tables arrive pickled, and unpickling them would import it.
+    """
+    import pandas  # noqa: F401
+
     from driftproc.plots._mpl import pyplot
 
     plt = pyplot()
