@@ -168,16 +168,18 @@ def columns_to_frame(cols: dict) -> pd.DataFrame:
 
 
 def frame_to_columns(df: pd.DataFrame) -> dict[str, Any]:
-    """Columns of a DataFrame (readers that use pandas): tz-aware times -> ``datetime64[ns]`` UTC,
-    numpy columns as they are, the others (strings, objects) kept as Series.
+    """Columns of a DataFrame (readers that use pandas): times -> ``datetime64[ns]`` UTC (naive ones
+    taken as UTC), numpy columns as they are, the others (strings, objects) kept as Series.
     """
     import pandas as pd
 
     out: dict[str, Any] = {}
     for c in df.columns:
         col = df[c]
-        if isinstance(col.dtype, pd.DatetimeTZDtype) and str(col.dtype.tz) == "UTC" and col.dtype.unit == "ns":
-            out[c] = col.array.asi8.view("datetime64[ns]")
+        if isinstance(col.dtype, pd.DatetimeTZDtype):  # any zone and unit: UTC nanoseconds
+            out[c] = col.dt.tz_convert("UTC").dt.as_unit("ns").array.asi8.view("datetime64[ns]")
+        elif isinstance(col.dtype, np.dtype) and col.dtype.kind == "M":  # naive: taken as UTC
+            out[c] = col.to_numpy().astype("datetime64[ns]")
         elif isinstance(col.dtype, np.dtype) and col.dtype.kind in "biuf":
             out[c] = col.to_numpy()
         else:
