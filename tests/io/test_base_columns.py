@@ -11,8 +11,17 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from driftproc.io.base import (NAT, Codes, ReadResult, columns_to_frame, concat_columns, frame_to_columns, make_raw,
-                               raw_columns, take_columns)
+from driftproc.io.base import (
+    NAT,
+    Codes,
+    ReadResult,
+    columns_to_frame,
+    concat_columns,
+    frame_to_columns,
+    make_raw,
+    raw_columns,
+    take_columns,
+)
 
 
 def _cols():
