@@ -93,3 +93,9 @@ def test_not_plain_columns_go_through_pandas(tmp_path):
     write_stage_columns(cols, tmp_path / "x.parquet", meta=meta)
     df, _ = read_stage(tmp_path / "x.parquet")
     assert df["note"].tolist()[0] == "a" and pd.isna(df["note"].tolist()[1])
+
+
+def test_pandas_version_without_pandas():
+    from driftproc.io.stagefile import _pandas_version
+
+    assert _pandas_version() == pd.__version__

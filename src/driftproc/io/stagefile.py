@@ -376,6 +376,29 @@ def _arrow_column(v) -> tuple[Any, dict] | None:
 
 
 def _pandas_version() -> str:
+    """The installed pandas' version (what ``pa.Table.from_pandas`` records), without importing it.
+
+    Read from the first ``pandas-*.dist-info/METADATA`` on ``sys.path``, as ``importlib.metadata``
+    finds it (whose import costs 15-60 ms); ``importlib.metadata`` when there is none.
+    """
+    import sys
+
+    for d in sys.path:
+        try:
+            names = os.listdir(d or ".")
+        except OSError:
+            continue
+        for n in names:
+            if n.startswith("pandas-") and n.endswith(".dist-info"):
+                try:
+                    with open(os.path.join(d or ".", n, "METADATA"), encoding="utf-8") as f:
+                        for line in f:
+                            if line.startswith("Version:"):
+                                return line.split(":", 1)[1].strip()
+                            if not line.strip():
+                                break
+                except OSError:
+                    pass
     from importlib.metadata import version
 
     return version("pandas")
