@@ -993,26 +993,32 @@ def _read_epochs(path: Path, ck_mode: int, chunk_bytes: int, engine: str = "auto
         try:
             carry = b""
             while True:
-                block = f.read(chunk_bytes)
-                sha.update(block)
-                total += len(block)
-                bar.update(len(block))
-                if not block:
+                # read straight after the carried tail into a new buffer (one copy of the bytes, not
+                # three: chunks in flight on the worker threads keep their own buffers)
+                k = len(carry)
+                buf = bytearray(k + chunk_bytes)
+                buf[:k] = carry
+                got = f.readinto(memoryview(buf)[k:])
+                end = k + got
+                sha.update(memoryview(buf)[k:end])
+                total += got
+                bar.update(got)
+                data: bytes | memoryview
+                if not got:
                     data, carry = carry, b""
                 else:
-                    data = carry + block
-                    cut = max(data.rfind(b"\n"), data.rfind(b"\r")) + 1
-                    if cut <= 0 and len(data) < 4 * chunk_bytes:
-                        carry = data  # no line end yet: read more
+                    cut = max(buf.rfind(b"\n", 0, end), buf.rfind(b"\r", 0, end)) + 1
+                    if cut <= 0 and end < 4 * chunk_bytes:
+                        carry = bytes(memoryview(buf)[:end])  # no line end yet: read more
                         continue
                     if cut <= 0:
-                        cut = len(data)  # a pathological file without line ends
-                    data, carry = data[:cut], data[cut:]
-                if data:
+                        cut = end  # a pathological file without line ends
+                    data, carry = memoryview(buf)[:cut], bytes(memoryview(buf)[cut:end])
+                if len(data):
                     results.append(ex.submit(work, data) if ex is not None else work(data))
-                while len(results) > 2 or (results and (not block or ex is None)):
+                while len(results) > 2 or (results and (not got or ex is None)):
                     collect(results.pop(0))
-                if not block:
+                if not got:
                     break
             while results:
                 collect(results.pop(0))
