@@ -792,7 +792,7 @@ _EPOCH_FIELDS = [
 _CK = {"verify": 0, "require": 1, "ignore": 2}
 
 
-def _parse_chunk(data: bytes, final: bool, ck_mode: int, counts: np.ndarray, engine: str):
+def _parse_chunk(data: bytes | memoryview, final: bool, ck_mode: int, counts: np.ndarray, engine: str):
     """Scan and merge one line-aligned chunk with the kernels run by ``engine``.
 
     ``engine="python"`` runs the kernels as plain Python over ``bytes`` (whose items are
@@ -970,7 +970,7 @@ def _read_epochs(path: Path, ck_mode: int, chunk_bytes: int, engine: str = "auto
         engine = _choose_engine(engine, size)
         bar = _Bar(size, path.name, progress)
 
-        def work(data: bytes):
+        def work(data: bytes | memoryview):
             c = np.zeros(N_COUNTS, np.int64)
             ep, _ = _parse_chunk(data, True, ck_mode, c, engine)
             return ep, c
