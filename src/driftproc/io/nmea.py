@@ -996,7 +996,9 @@ def _read_epochs(path: Path, ck_mode: int, chunk_bytes: int, engine: str = "auto
                 # read straight after the carried tail into a new buffer (one copy of the bytes, not
                 # three: chunks in flight on the worker threads keep their own buffers)
                 k = len(carry)
-                buf = bytearray(k + chunk_bytes)
+                # sized to what is left (+64 kB for a file still growing): a bytearray is zero-filled,
+                # 16 MB of it costs 35 ms on a 138 kB file
+                buf = bytearray(k + min(chunk_bytes, max(size - total, 0) + (64 << 10)))
                 buf[:k] = carry
                 got = f.readinto(memoryview(buf)[k:])
                 end = k + got
