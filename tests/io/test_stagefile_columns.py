@@ -36,6 +36,10 @@ CASES = [
     ([EXTERNAL / "gpsd" / "ublox-zed-f9p-rtk.log"], {"window": "none"}),
     ([EXTERNAL / "microSWIFT" / "006_GPS_12Nov2020_11:12:00UTC_burst_12.dat"], None),
     ([EXTERNAL / "pynmeagps" / "pygpsdata-nmea2.log"], {"window": "none", "min_sats": 6}),
+    # the pandas readers, converted at the boundary: CSV, GPX (string extras: through pandas), UBX
+    ([EXTERNAL / "adsb-research-grid" / "east_gnss.csv"], {"window": "none"}),
+    ([EXTERNAL / "gpxpy" / "cerknicko-jezero.gpx"], {"window": "none"}),
+    ([EXTERNAL / "pyubx2" / "2023-4-17_82912_serial-COM3.ubx"], {"window": "none"}),
 ]
 
 
