@@ -1,0 +1,170 @@
+"""Benchmark: the two figures of `driftproc run` (trajectory.png, timeseries.png), in-process.
+
+The figures get exactly what ``pipeline._figures`` gives them: the velocity table, the
+surfing samples at their positions before rejection (the gaps table's rows the surfing
+stage flags), the local frame and UTM zone, the deployment windows of ``summary.json``
+and the title.  The tables come from a ``driftproc run --keep-stages`` of the benchmark
+inputs (made once, under ``benchmarks/_data/figures_*``): a 1,000-fix file and the
+1,000,000-epoch file of ``bench_run.py``.
+
+Each size runs in a fresh child process, which times
+
+* the **first** call of each figure (the trajectory first, as ``run`` draws it): the import
+  of matplotlib and the plot module, font loading and the draw and write;
+* then ``--repeat`` **warm** calls of each, median and range,
+
+as wall and CPU time (user + sys of the process), with the extra peak memory of a call over
+the memory held before it (RSS sampled every 2 ms) and the PNG's size.
+
+Run::
+
+    python benchmarks/bench_figures.py                 # both sizes, 5 warm repeats
+    python benchmarks/bench_figures.py --sizes 1000 --repeat 9
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+DATA = HERE / "_data"
+INPUTS = {1000: "small_1000.nmea", 1_000_000: "bench_1000000.nmea"}
+
+
+def run_folder(n_epochs: int) -> Path:
+    """A ``driftproc run --keep-stages`` folder of the benchmark input of that size (made once)."""
+    out = DATA / f"figures_{n_epochs}"
+    if (out / "summary.json").exists() and (out / "gaps.parquet").exists():
+        return out
+    src = DATA / INPUTS[n_epochs]
+    if not src.exists():
+        from driftproc.synth import write_benchmark_nmea
+
+        DATA.mkdir(parents=True, exist_ok=True)
+        kw = {"corrupt_fraction": 0.005, "seed": 0} if n_epochs < 10_000 else {}  # as bench_small / bench_run
+        write_benchmark_nmea(src, n_epochs=n_epochs, **kw)
+    cmd = [sys.executable, "-m", "driftproc.cli.main", "-q", "run", str(src), "-o", str(out), "--overwrite",
+           "--no-progress", "--keep-stages", "--no-figure"]
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    return out
+
+
+def figure_arguments(folder: Path):
+    """The velocity table and the keyword arguments ``pipeline._figures`` passes to each figure."""
+    from driftproc.io.stagefile import read_stage
+
+    velocity, meta = read_stage(folder / "velocity.parquet")
+    gaps, _ = read_stage(folder / "gaps.parquet")
+    surf, _ = read_stage(folder / "surfing.parquet", columns=["surfing"])
+    marks = gaps.loc[surf["surfing"].to_numpy(dtype=bool)].assign(surfing=True)
+    del gaps, surf
+    summary = json.loads((folder / "summary.json").read_text())
+    title = f"{len(summary['drifters'])} drifter(s), {Path(str(summary['inputs'][0])).name}"
+    windows = [(w["drifter"], w["start"], w["end"]) for w in summary.get("windows") or []] or None
+    common = {"local": True, "title": title}
+    return velocity, {
+        "trajectory": {"surfing": marks, "frame": meta.frame, "crs_epsg": meta.crs_epsg, **common},
+        "timeseries": {"windows": windows, **common},
+    }
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+
+
+class PeakRSS:
+    """Highest RSS while the block runs (sampled every 2 ms), minus the RSS before it, MB."""
+
+    def __enter__(self):
+        self.base = self.peak = _rss_mb()
+        self._stop = threading.Event()
+        self._t = threading.Thread(target=self._watch, daemon=True)
+        self._t.start()
+        return self
+
+    def _watch(self):
+        while not self._stop.wait(0.002):
+            self.peak = max(self.peak, _rss_mb())
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._t.join()
+        self.peak = max(self.peak, _rss_mb())
+        self.extra_mb = self.peak - self.base
+
+
+def timed(fn):
+    """Wall s, CPU s (this process, user + sys) and extra peak MB of one call."""
+    with PeakRSS() as m:
+        c, t = time.process_time(), time.perf_counter()
+        fn()
+        t, c = time.perf_counter() - t, time.process_time() - c
+    return t, c, m.extra_mb
+
+
+def child(folder: Path, repeat: int) -> dict:
+    """Run in a fresh process: the first call of each figure, then the warm repeats."""
+    velocity, kwargs = figure_arguments(folder)
+    tmp = Path(tempfile.mkdtemp(prefix="bench_figures_"))
+    res: dict = {"rows": len(velocity), "columns": velocity.shape[1]}
+
+    def draw(name):
+        if name == "trajectory":
+            from driftproc.plots.trajectory import save_trajectory_figure as save
+        else:
+            from driftproc.plots.timeseries import save_timeseries_figure as save
+        return lambda: save(velocity, tmp / f"{name}.png", **kwargs[name])
+
+    for name in ("trajectory", "timeseries"):
+        res[name] = {"first": timed(draw(name)), "warm": []}
+    for _ in range(repeat):
+        for name in ("trajectory", "timeseries"):
+            res[name]["warm"].append(timed(draw(name)))
+    for name in ("trajectory", "timeseries"):
+        res[name]["png_kb"] = (tmp / f"{name}.png").stat().st_size / 1e3
+        (tmp / f"{name}.png").unlink()
+    tmp.rmdir()
+    return res
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 1_000_000], choices=sorted(INPUTS))
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--child", type=Path, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        print(json.dumps(child(args.child, args.repeat)))
+        return 0
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    for n in args.sizes:
+        folder = run_folder(n)
+        out = subprocess.run([sys.executable, __file__, "--child", str(folder), "--repeat", str(args.repeat)],
+                             check=True, capture_output=True, text=True).stdout
+        r = json.loads(out.strip().splitlines()[-1])
+        print(f"{n:,} epochs: velocity table {r['rows']:,} rows x {r['columns']} columns")
+        for name in ("trajectory", "timeseries"):
+            f, w = r[name]["first"], r[name]["warm"]
+            wall = [x[0] for x in w]
+            cpu = [x[1] for x in w]
+            mem = max(x[2] for x in w)
+            print(f"  {name:<10}  first call (fresh process): wall {f[0]:5.2f} s, CPU {f[1]:5.2f} s, "
+                  f"+{f[2]:4.0f} MB peak | warm x{len(w)}: wall {statistics.median(wall):5.2f} s "
+                  f"({min(wall):.2f}-{max(wall):.2f}), CPU {statistics.median(cpu):5.2f} s, +{mem:4.0f} MB peak"
+                  f" | PNG {r[name]['png_kb']:.0f} kB")
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
