@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from driftproc.plots.timeseries import plot_timeseries, runs, save_timeseries_figure
+from driftproc.plots.timeseries import event_spans, plot_timeseries, runs, save_timeseries_figure, thin_line
 from driftproc.plots.trajectory import plot_trajectories, save_trajectory_figure
 
 E0, N0 = 381971.44, 6465645.20
@@ -118,27 +118,50 @@ def test_runs_are_the_true_stretches():
     assert [x.tolist() for x in runs(np.zeros(4, bool))] == [[], []]
 
 
+def _naive(x):
+    """A matplotlib date number as a naive UTC Timestamp."""
+    return pd.Timestamp(matplotlib.dates.num2date(x)).tz_localize(None)
+
+
+def _spans(ax, colour):
+    """(start, end) times of the shaded spans of one colour in ``ax`` (collections, axes-high)."""
+    rgb = matplotlib.colors.to_rgb(colour)
+    out = []
+    for c in ax.collections:
+        fc = c.get_facecolor()
+        if len(fc) and tuple(fc[0][:3]) == rgb:
+            for path in c.get_paths():
+                x = path.vertices[:, 0]
+                out.append(tuple(_naive(v) for v in (x.min(), x.max())))
+    return sorted(out)
+
+
 def test_timeseries_shades_surfing_and_edges_and_marks_windows(tmp_path):
     df = _table()
     win = [("D02", "2024-03-01T00:01:00Z", "2024-03-01T00:08:00Z")]
     fig = plot_timeseries(df, windows=win)
     axes = fig.axes
     assert len(axes) == 3 and axes[0].get_ylabel().startswith("D01")
-    red = [p for p in axes[0].patches if p.get_facecolor()[:3] == matplotlib.colors.to_rgb("tab:red")]
-    assert len(red) == 1  # one surfing event on D01, t = 100 .. 119 s
-    x0, x1 = red[0].get_x(), red[0].get_x() + red[0].get_width()
-    t = matplotlib.dates.num2date
-    assert (t(x0).replace(tzinfo=None), t(x1).replace(tzinfo=None)) == (
-        pd.Timestamp("2024-03-01T00:01:40"),
-        pd.Timestamp("2024-03-01T00:01:59"),
-    )
-    grey = [p for p in axes[0].patches if p.get_facecolor()[:3] == matplotlib.colors.to_rgb("0.5")]
-    assert len(grey) == 3  # the edge zones: start, around the gap, end
-    green = [ln for ln in axes[1].lines if ln.get_color() == "tab:green"]
-    assert len(green) == 2 and not [ln for ln in axes[0].lines if ln.get_color() == "tab:green"]
+    t0 = pd.Timestamp("2024-03-01T00:00:00")
+    s = pd.Timedelta(1, "s")
+    # one surfing event on D01, t = 100 .. 119 s
+    assert _spans(axes[0], "tab:red") == [(t0 + 100 * s, t0 + 119 * s)]
+    # the edge zones: start, around the gap, end
+    assert _spans(axes[0], "0.5") == [(t0, t0 + 29 * s), (t0 + 370 * s, t0 + 429 * s), (t0 + 570 * s, t0 + 599 * s)]
+    # the window's ends dashed on D02 only, the time outside it hatched
+    green = [c for c in axes[1].collections if isinstance(c, matplotlib.collections.LineCollection)]
+    assert len(green) == 1 and not [c for c in axes[0].collections
+                                    if isinstance(c, matplotlib.collections.LineCollection)]
+    ends = sorted(_naive(seg[0, 0]) for seg in green[0].get_segments())
+    assert ends == [t0 + 60 * s, t0 + 480 * s]
+    hatched = [c for c in axes[1].collections if c.get_hatch()]
+    assert len(hatched) == 1 and len(hatched[0].get_paths()) == 2
     # the two components and speed, broken at the segment change (t = 400 s)
     speed = next(ln for ln in axes[0].lines if ln.get_label() == "speed")
-    assert np.isnan(np.asarray(speed.get_ydata(), float)[400])
+    x = np.asarray(matplotlib.dates.date2num(speed.get_xdata()))
+    y = np.asarray(speed.get_ydata(), float)
+    i = int(np.flatnonzero(np.isnan(y))[0])
+    assert np.isnan(y).sum() == 1 and x[i - 1] < matplotlib.dates.date2num(t0 + 400 * s) <= x[i + 1]
     labels = [x.get_text() for x in fig.legends[0].get_texts()]
     assert {
         "speed",
@@ -153,6 +176,54 @@ def test_timeseries_shades_surfing_and_edges_and_marks_windows(tmp_path):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ValueError, match="drifter, start, end"):
         plot_timeseries(df, windows=[("D01", "2024-03-01")])
+
+
+def test_event_spans_are_the_runs_widened_to_a_pixel():
+    rng = np.random.default_rng(1)
+    mask = rng.random(5000) < 0.3
+    t = np.cumsum(rng.integers(1, 4, 5000)) * 1_000_000_000
+    a, b = runs(mask)
+    lo, hi = event_spans(mask, t)
+    np.testing.assert_array_equal(lo, t[a])
+    np.testing.assert_array_equal(hi, t[b - 1])
+    w = 5e9
+    lo, hi = event_spans(mask, t, min_width_ns=w)
+    assert np.all(hi - lo >= w) and np.all(lo[1:] > hi[:-1])  # a pixel wide at least, disjoint
+    # every event lies inside one span, and every span holds an event
+    k = np.searchsorted(lo, t[a], side="right") - 1
+    assert np.all(k >= 0) and np.all(t[b - 1] <= hi[k]) and set(k) == set(range(lo.size))
+
+
+def test_thin_line_keeps_every_extreme_and_never_joins_a_break():
+    rng = np.random.default_rng(2)
+    n = 50_000
+    y = np.cumsum(rng.normal(size=n))
+    y[rng.random(n) < 0.001] = np.nan
+    brk = rng.random(n) < 0.0005
+    rows, starts = thin_line(y, brk, max_points=2000)
+    assert rows.size < 2000 + 4 * (brk.sum() + np.isnan(y).sum() + 1)
+    assert np.all(np.diff(rows) > 0) and np.isfinite(y[rows]).all()
+    # each unbroken piece of the full line: drawn through its first, last, lowest and highest sample
+    full, fstarts = thin_line(y, brk, max_points=n)
+    pieces = np.split(full, np.flatnonzero(fstarts)[1:])
+    drawn = np.split(rows, np.flatnonzero(starts)[1:])
+    assert len(pieces) == len(drawn)
+    for p, d in zip(pieces, drawn):
+        assert d[0] == p[0] and d[-1] == p[-1]
+        assert y[d].min() == y[p].min() and y[d].max() == y[p].max()
+
+
+def test_a_long_record_is_drawn_with_its_extremes():
+    df = _table(names=("D01",))
+    big = pd.concat([df] * 200, ignore_index=True)
+    big["time"] = pd.Timestamp("2024-03-01T00:00Z") + pd.to_timedelta(np.arange(len(big)), "s")
+    big["segment"] = np.arange(len(big)) // 600
+    big.loc[12_345, "speed"] = 3.0
+    fig = plot_timeseries(big, max_points=4000)
+    speed = next(ln for ln in fig.axes[0].lines if ln.get_label() == "speed")
+    y = np.asarray(speed.get_ydata(), float)
+    assert y.size < 4000 + 4 * 200 * 2 and np.nanmax(y) == 3.0
+    plt.close(fig)
 
 
 def test_trajectory_figure_file(tmp_path):

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["plot_timeseries", "runs", "save_timeseries_figure"]
+__all__ = ["event_spans", "plot_timeseries", "runs", "save_timeseries_figure", "thin_line"]
 
 
 def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -31,11 +31,101 @@ def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
+def event_spans(mask: np.ndarray, t_ns: np.ndarray, *, min_width_ns: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Time spans (ns) of the runs of true values in ``mask``: first to last sample of each run.
+
+    Spans narrower than ``min_width_ns`` are widened to it about their middle (an event shorter
+    than a pixel still shows), and spans that then touch or overlap are merged (shading drawn
+    twice would be darker).
+
+    >>> t = np.arange(10) * 10
+    >>> event_spans(np.array([0, 1, 1, 0, 0, 0, 1, 0, 0, 1], bool), t)
+    (array([10, 60, 90]), array([20, 60, 90]))
+    >>> event_spans(np.array([0, 1, 1, 0, 0, 0, 1, 0, 0, 1], bool), t, min_width_ns=30)
+    (array([ 0, 45]), array([ 30, 105]))
+    """
+    a, b = runs(mask)
+    lo = np.asarray(t_ns, dtype=np.int64)[a]
+    hi = np.asarray(t_ns, dtype=np.int64)[b - 1]
+    if min_width_ns > 0 and lo.size:
+        grow = np.maximum(0.5 * (min_width_ns - (hi - lo)), 0.0)
+        lo, hi = lo - np.ceil(grow).astype(np.int64), hi + np.ceil(grow).astype(np.int64)
+        new = np.r_[True, lo[1:] > np.maximum.accumulate(hi)[:-1]]  # a span that starts a merged group
+        first = np.flatnonzero(new)
+        lo, hi = lo[first], np.maximum.reduceat(hi, first)
+    return lo, hi
+
+
+def thin_line(y: np.ndarray, brk: np.ndarray, *, max_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of one line to draw, and where it breaks.
+
+    A line is drawn through its finite values; it breaks at every missing value and every row
+    with ``brk`` true (a new segment: never joined across a gap).  Up to ``max_points`` finite
+    values all are drawn; above, each unbroken piece is cut into chunks of ``k`` rows and each
+    chunk is drawn through its first, lowest, highest and last row: the envelope the eye sees
+    of a line denser than the pixels, with every extreme kept.
+
+    Returns
+    -------
+    rows : array of int
+        The rows drawn, in order.
+    starts : array of bool
+        ``starts[i]``: ``rows[i]`` does not join ``rows[i - 1]``.
+
+    >>> y = np.array([1.0, 5.0, 2.0, 3.0, np.nan, 4.0, 0.0, 1.0, 2.0])
+    >>> rows, starts = thin_line(y, np.zeros(9, bool), max_points=100)
+    >>> rows.tolist(), starts.astype(int).tolist()
+    ([0, 1, 2, 3, 5, 6, 7, 8], [1, 0, 0, 0, 1, 0, 0, 0])
+    >>> rows, starts = thin_line(np.r_[0.0, 9, 1, 2, 3, -9, 4, 5, 6], np.zeros(9, bool), max_points=4)
+    >>> rows.tolist(), starts.astype(int).tolist()
+    ([0, 1, 5, 8], [1, 0, 0, 0])
+    """
+    y = np.asarray(y, dtype=float)
+    rows = np.flatnonzero(np.isfinite(y))
+    if not rows.size:
+        return rows, np.zeros(0, bool)
+    starts = np.asarray(brk, dtype=bool)[rows]
+    starts[1:] |= rows[1:] != rows[:-1] + 1
+    starts[0] = True
+    if rows.size <= max_points:
+        return rows, starts
+    k = int(np.ceil(4 * rows.size / max_points))
+    yv = y[rows]
+    piece = np.cumsum(starts) - 1
+    pos = np.arange(rows.size) - np.flatnonzero(starts)[piece]  # position inside its piece
+    cs = np.flatnonzero(starts | (pos % k == 0))  # chunk starts
+    chunk = np.cumsum(starts | (pos % k == 0)) - 1
+    idx = np.arange(rows.size)
+    amin = np.minimum.reduceat(np.where(yv == np.minimum.reduceat(yv, cs)[chunk], idx, rows.size), cs)
+    amax = np.minimum.reduceat(np.where(yv == np.maximum.reduceat(yv, cs)[chunk], idx, rows.size), cs)
+    keep = np.zeros(rows.size, bool)
+    keep[cs] = keep[np.r_[cs[1:] - 1, rows.size - 1]] = keep[amin] = keep[amax] = True
+    kept = np.flatnonzero(keep)
+    return rows[kept], starts[kept]
+
+
+def _broken(t: np.ndarray, y: np.ndarray, rows: np.ndarray, starts: np.ndarray):
+    """``t[rows]``, ``y[rows]`` with a NaN before each piece but the first (matplotlib breaks there)."""
+    at = np.flatnonzero(starts)[1:]
+    tt, yy = t[rows], y[rows]
+    return np.insert(tt, at, tt[at]), np.insert(yy, at, np.nan)
+
+
 def _components(df: pd.DataFrame, local: bool):
     cols = set(df.columns)
     if local and {"u_cross", "u_long"} <= cols and np.isfinite(df["u_cross"].to_numpy(float)).any():
         return ("u_cross", "cross-shore (onshore +)"), ("u_long", "longshore")
     return ("u", "u (grid east)"), ("v", "v (grid north)")
+
+
+def _drifter_rows(codes: np.ndarray, n_names: int) -> list:
+    """Each drifter's rows: a slice when its rows are contiguous (the usual case; no copy), else indices."""
+    if codes.size and np.all(codes[1:] >= codes[:-1]):
+        bounds = np.searchsorted(codes, np.arange(n_names + 1))
+        return [slice(int(i), int(j)) for i, j in zip(bounds[:-1], bounds[1:])]
+    order = np.argsort(codes, kind="stable")
+    bounds = np.r_[0, np.cumsum(np.bincount(codes, minlength=n_names))]
+    return [order[i:j] for i, j in zip(bounds[:-1], bounds[1:])]
 
 
 def plot_timeseries(
@@ -53,7 +143,7 @@ def plot_timeseries(
     df : DataFrame
         Velocity-stage table: ``drifter``, ``time``, ``segment``, ``u``,
         ``v``, ``speed`` (m/s), optionally ``u_cross``/``u_long``,
-        ``surfing``, ``edge``.
+        ``surfing``, ``edge``.  Only these columns are read.
     local : bool, default True
         Plot the cross-shore and longshore components when the table has
         them, else ``u`` and ``v``.
@@ -64,22 +154,26 @@ def plot_timeseries(
     title : str, optional
         Figure title.
     max_points : int, default 20000
-        Longer drifter records are drawn with every k-th sample (a panel is
-        about 1000 pixels wide).
+        A longer line is drawn through the first, lowest, highest and last
+        sample of each stretch of samples (:func:`thin_line`: about this many
+        points; a panel is about 900 pixels wide).  Surfing events and filter
+        edge zones come from every sample, and one narrower than a pixel is
+        drawn a pixel wide.
 
     Returns
     -------
     matplotlib.figure.Figure
 
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.dates as mdates
-    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.patches import Patch
 
-    names = list(pd.unique(df["drifter"].astype(str)))
+    from driftproc.plots._mpl import pyplot
+
+    plt = pyplot()
+    codes, uniq = pd.factorize(df["drifter"])
+    names = [str(x) for x in uniq]
     if not names:
         raise ValueError("no drifters to plot")
     (c1, l1), (c2, l2) = _components(df, local)
@@ -92,55 +186,62 @@ def plot_timeseries(
         ta, tb = pd.Timestamp(a), pd.Timestamp(b)
         ta = ta.tz_localize("UTC") if ta.tzinfo is None else ta.tz_convert("UTC")
         tb = tb.tz_localize("UTC") if tb.tzinfo is None else tb.tz_convert("UTC")
-        win.setdefault(str(d), []).append((ta, tb))
+        win.setdefault(str(d), []).append((ta.value, tb.value))
     n = len(names)
     fig, axes = plt.subplots(n, 1, figsize=(10, 0.6 + 2.1 * n), dpi=110, sharex=True, squeeze=False,
                              layout="constrained")
     axes = axes[:, 0]
-    drifter = df["drifter"].astype(str).to_numpy()
-    lo = np.inf
-    hi = -np.inf
-    for ax, name in zip(axes, names):
-        d = df[drifter == name]
-        if len(d) > max_points:
-            d = d.iloc[:: int(np.ceil(len(d) / max_points))]
-        t = pd.DatetimeIndex(d["time"]).tz_convert("UTC").tz_localize(None)
-        seg = d["segment"].to_numpy() if "segment" in d.columns else np.zeros(len(d), int)
-        brk = np.r_[False, seg[1:] != seg[:-1]]  # NaN at segment changes: never join across a gap
-
-        gap = brk | (seg < 0)
-
-        def line(col, d=d, gap=gap):
-            y = d[col].to_numpy(dtype=float).copy() if col in d.columns else np.full(len(d), np.nan)
-            y[gap] = np.nan
-            return y
-
+    # the columns drawn, once each (no copy of the table: a 1e6-row table is 170 MB)
+    t_all = pd.DatetimeIndex(df["time"]).as_unit("ns").asi8  # UTC (naive times are taken as UTC)
+    seg_all = df["segment"].to_numpy() if "segment" in df.columns else np.zeros(len(df), np.int32)
+    cols = {c: df[c].to_numpy(dtype=float) for c in ("speed", c1, c2) if c in df.columns}
+    flags = {c: df[c].to_numpy(dtype=bool) for c in ("edge", "surfing") if c in df.columns}
+    lo, hi = np.iinfo(np.int64).max, np.iinfo(np.int64).min
+    events: list[tuple[np.ndarray, list[tuple[np.ndarray, str, float]]]] = []
+    for ax, name, rows in zip(axes, names, _drifter_rows(codes, n)):
+        t_ns, seg = t_all[rows], seg_all[rows]
+        t = t_ns.view("M8[ns]")
+        brk = np.r_[True, seg[1:] != seg[:-1]] | (seg < 0)  # never join across a gap
+        ok = seg >= 0
         ax.axhline(0.0, color="0.6", lw=0.6, zorder=1)
-        ax.plot(t, line("speed"), color="0.15", lw=1.1, label="speed", zorder=3)
-        ax.plot(t, line(c1), color="tab:blue", lw=0.9, label=l1, zorder=2)
-        ax.plot(t, line(c2), color="tab:orange", lw=0.9, label=l2, zorder=2)
-        for col, colour, alpha in (("edge", "0.5", 0.18), ("surfing", "tab:red", 0.28)):
-            if col in d.columns:
-                a, b = runs(d[col].to_numpy(dtype=bool))
-                for i, j in zip(a, b):  # a few events per drifter
-                    ax.axvspan(t[i], t[j - 1], color=colour, alpha=alpha, lw=0, zorder=0)
-        if len(t):
-            lo, hi = min(lo, t[0].value), max(hi, t[-1].value)
-        for ta, tb in win.get(name, ()):
-            for x in (ta, tb):
-                ax.axvline(x.tz_localize(None), color="tab:green", ls="--", lw=1.0, zorder=4)
-        ax.set_ylabel(f"{name}\n(m s$^{{-1}}$)", fontsize=9)
+        for col, colour, lw, label, z in (("speed", "0.15", 1.1, "speed", 3), (c1, "tab:blue", 0.9, l1, 2),
+                                          (c2, "tab:orange", 0.9, l2, 2)):
+            y = np.where(ok, cols[col][rows], np.nan) if col in cols else np.full(t.size, np.nan)
+            ax.plot(*_broken(t, y, *thin_line(y, brk, max_points=max_points)), color=colour, lw=lw, label=label,
+                    zorder=z)
+        events.append((t_ns, [(flags[c][rows], colour, alpha) for c, colour, alpha in
+                              (("edge", "0.5", 0.18), ("surfing", "tab:red", 0.28)) if c in flags]))
+        if t_ns.size:
+            lo, hi = min(lo, int(t_ns[0])), max(hi, int(t_ns[-1]))
+        ax.set_ylabel(f"{name}\n(m s\u207b\u00b9)", fontsize=9)  # Unicode: mathtext's parser costs 0.1 s
         ax.grid(True, lw=0.3, alpha=0.5)
-    t0, t1 = pd.Timestamp(lo), pd.Timestamp(hi)
-    for ax, name in zip(axes, names):
+    if lo > hi:
+        lo = hi = 0
+    t0, t1 = np.datetime64(lo, "ns"), np.datetime64(hi, "ns")
+    px_ns = (hi - lo) / max(axes[0].bbox.width, 1.0)  # one pixel of the time axis
+    for ax, name, (t_ns, evs) in zip(axes, names, events):
         ax.set_xlim(t0, t1)
-        if name in win:  # hatch the time outside this drifter's windows
-            spans = sorted((ta.tz_localize(None), tb.tz_localize(None)) for ta, tb in win[name])
-            edges = [t0] + [x for ab in spans for x in ab] + [t1]
-            for a, b in zip(edges[::2], edges[1::2]):
-                if b > a:
-                    ax.axvspan(a, b, facecolor="none", edgecolor="tab:green", hatch="///", alpha=0.25, lw=0,
-                               zorder=0)
+        # surfing and edge zones: one collection each, from every sample
+        for mask, colour, alpha in evs:
+            a, b = event_spans(mask, t_ns, min_width_ns=px_ns)
+            if a.size:
+                ax.add_collection(PolyCollection(_span_verts(a, b),
+                                                 facecolors=colour, edgecolors="none", alpha=alpha, linewidths=0,
+                                                 zorder=0, transform=ax.get_xaxis_transform()), autolim=False)
+        if name in win:  # the windows' ends dashed, the time outside them hatched
+            spans = sorted(win[name])
+            ends = _date_num(np.array([x for ab in spans for x in ab], dtype=np.int64))
+            ax.add_collection(LineCollection([[(x, 0.0), (x, 1.0)] for x in ends], colors="tab:green",
+                                             linestyles="--", linewidths=1.0, zorder=4,
+                                             transform=ax.get_xaxis_transform()), autolim=False)
+            edges = np.array([lo] + [x for ab in spans for x in ab] + [hi], dtype=np.int64)
+            a, b = edges[::2], edges[1::2]
+            out = b > a
+            if out.any():
+                ax.add_collection(PolyCollection(_span_verts(a[out], b[out]),
+                                                 facecolors="none", edgecolors="tab:green", hatch="///", alpha=0.25,
+                                                 linewidths=0, zorder=0, transform=ax.get_xaxis_transform()),
+                                  autolim=False)
     axes[-1].xaxis.set_major_formatter(mdates.ConciseDateFormatter(axes[-1].xaxis.get_major_locator()))
     axes[-1].set_xlabel("time (UTC)")
     handles = axes[0].get_legend_handles_labels()[0]
@@ -156,6 +257,23 @@ def plot_timeseries(
     if title:
         fig.suptitle(title)
     return fig
+
+
+def _date_num(t_ns: np.ndarray) -> np.ndarray:
+    """Nanoseconds since 1970 (UTC) as matplotlib date numbers (days)."""
+    import matplotlib.dates as mdates
+
+    return mdates.date2num(np.asarray(t_ns, dtype=np.int64).view("M8[ns]"))
+
+
+def _span_verts(a_ns: np.ndarray, b_ns: np.ndarray) -> list:
+    """Rectangles from ``a_ns`` to ``b_ns`` along x (times), the axes' full height (axes fraction) along y."""
+    v = np.empty((len(a_ns), 4, 2))
+    v[:, 0, 0] = v[:, 1, 0] = _date_num(a_ns)
+    v[:, 2, 0] = v[:, 3, 0] = _date_num(b_ns)
+    v[:, 0, 1] = v[:, 3, 1] = 0.0
+    v[:, 1, 1] = v[:, 2, 1] = 1.0
+    return list(v)
 
 
 def save_timeseries_figure(df: pd.DataFrame, path, **kwargs):
@@ -177,4 +295,4 @@ def save_timeseries_figure(df: pd.DataFrame, path, **kwargs):
     """
     from driftproc.plots._mpl import write_figure
 
-    return write_figure(plot_timeseries(df, **kwargs), path, bbox_inches="tight")
+    return write_figure(plot_timeseries(df, **kwargs), path)

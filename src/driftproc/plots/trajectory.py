@@ -73,77 +73,39 @@ def _thousands(v: float) -> str:
     return f"{v:,.0f}".replace(",", "\u2009")
 
 
-def _positions(tab: pd.DataFrame, fr: dict, raw: bool = False):
+def _positions(tab: pd.DataFrame, fr: dict, raw: bool = False, rows=None):
+    """Plot coordinates of a table's rows (all, or ``rows``); ``raw``: the positions before rejection."""
     cx, cy = fr["cols"]
     if raw and f"{cx}_raw" in tab.columns and f"{cy}_raw" in tab.columns:
         cx, cy = f"{cx}_raw", f"{cy}_raw"
-    return (tab[cx].to_numpy(dtype=float) - fr["origin"][0], tab[cy].to_numpy(dtype=float) - fr["origin"][1])
+    x, y = tab[cx].to_numpy(dtype=float), tab[cy].to_numpy(dtype=float)
+    if rows is not None:
+        x, y = x[rows], y[rows]
+    return x - fr["origin"][0], y - fr["origin"][1]
 
 
-def _spike_table(df: pd.DataFrame, spikes) -> pd.DataFrame | None:
-    """Rows to mark as rejected spikes: a mask over ``df``, a table, or df's SPIKE flag bit."""
+def _spike_positions(df: pd.DataFrame, spikes, fr: dict):
+    """Plot coordinates of the rejected spikes (at their raw positions), or None.
+
+    ``spikes``: a mask over ``df``, a table with positions, or None for df's ``SPIKE`` flag bit.
+    """
     if spikes is None:
         from driftproc.schema import Flag
 
         bit = getattr(Flag, "SPIKE", None)
         if bit is None or "flag" not in df.columns:
             return None
-        spikes = (df["flag"].to_numpy().astype(np.int64) & int(bit)) != 0
+        spikes = (df["flag"].to_numpy() & int(bit)) != 0
     if isinstance(spikes, pd.DataFrame):
-        return spikes
+        return _positions(spikes, fr, raw=True)
     mask = np.asarray(spikes, dtype=bool)
     if mask.shape != (len(df),):
         raise ValueError(f"spikes mask has {mask.size} values for a table of {len(df)} rows")
-    return df[mask]
+    return _positions(df, fr, raw=True, rows=np.flatnonzero(mask))
 
 
-def _label_starts(ax, starts, data_xy, fontsize: float = 8.0) -> None:
-    """Name each drifter next to its start, where the name overlaps no other name nor leaves the axes.
-
-    Candidate places around the point are tried in turn (pixel boxes
-    estimated from the text length); the one covering the fewest track
-    points among those that overlap no placed name is taken.
-    """
-    if not starts:
-        return
-    ax.figure.canvas.draw()  # final limits and aspect
-    to_px = ax.transData.transform
-    box = ax.get_window_extent()
-    px_pt = ax.figure.dpi / 72.0
-    pts = to_px(data_xy) if len(data_xy) else np.empty((0, 2))
-    if len(pts) > 5000:
-        pts = pts[:: len(pts) // 5000]
-    placed: list[tuple[float, float, float, float]] = []
-    cands = [(8, 6), (8, -6), (-8, 6), (-8, -6), (0, 10), (0, -10), (12, 0), (-12, 0), (16, 14), (-16, -14)]
-    for name, x, y in starts:
-        px, py = to_px((x, y))
-        w, h = 0.62 * fontsize * len(name) * px_pt + 4, 1.3 * fontsize * px_pt
-        best, best_cost = None, np.inf
-        for dx, dy in cands:
-            ox, oy = px + dx * px_pt, py + dy * px_pt
-            x0 = ox if dx > 0 else (ox - w if dx < 0 else ox - w / 2)
-            y0 = oy if dy > 0 else (oy - h if dy < 0 else oy - h / 2)
-            r = (x0, y0, x0 + w, y0 + h)
-            if r[0] < box.x0 or r[2] > box.x1 or r[1] < box.y0 or r[3] > box.y1:
-                continue
-            if any(not (r[2] < q[0] or r[0] > q[2] or r[3] < q[1] or r[1] > q[3]) for q in placed):
-                continue
-            inside = (pts[:, 0] > r[0]) & (pts[:, 0] < r[2]) & (pts[:, 1] > r[1]) & (pts[:, 1] < r[3])
-            cost = float(np.count_nonzero(inside))
-            if cost < best_cost:
-                best, best_cost = (dx, dy, r), cost
-        if best is None:
-            continue  # no free place: the legend and the start marker still show it
-        dx, dy, r = best
-        placed.append(r)
-        ax.annotate(name, (x, y), xytext=(dx, dy), textcoords="offset points", fontsize=fontsize, zorder=6,
-                    ha="left" if dx > 0 else ("right" if dx < 0 else "center"),
-                    va="bottom" if dy > 0 else ("top" if dy < 0 else "center"),
-                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
-
-
-#: line pieces drawn at most: a figure a few hundred pixels wide shows no more (1e6 pieces cost
-#: seconds and 100 MB in matplotlib); longer tracks are drawn through every k-th sample
+#: line pieces drawn at most: the figure is about 900 pixels wide, and the track is first thinned
+#: to half-pixel steps along its path (1e6 samples would cost seconds and 100 MB in matplotlib)
 MAX_LINE_PIECES = 50_000
 
 
@@ -175,6 +137,70 @@ def _line_pieces(same: np.ndarray, *, max_pieces: int) -> tuple[np.ndarray, np.n
     return keep[:-1][joined], keep[1:][joined]
 
 
+def _track_pieces(x: np.ndarray, y: np.ndarray, same: np.ndarray, *, step: float,
+                  max_pieces: int) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end rows of the line pieces that draw a track as the eye sees it.
+
+    Each run of joined rows (``same[j]``: row ``j`` joins row ``j - 1``) is drawn through its
+    first and last rows and every row where its path length since the run's start crosses a
+    multiple of ``step`` (m; half a pixel: finer detail does not show); if that still leaves
+    more than ``max_pieces`` pieces, through every k-th of those (:func:`_line_pieces`).  A
+    piece never crosses a break.
+
+    >>> x = np.array([0.0, 0.1, 0.2, 0.6, 0.7, 1.2, 9.0, 9.1])
+    >>> same = np.array([0, 1, 1, 1, 1, 1, 0, 1], bool)
+    >>> a, b = _track_pieces(x, np.zeros(8), same, step=0.5, max_pieces=10)
+    >>> a.tolist(), b.tolist()
+    ([0, 3, 6], [3, 5, 7])
+    """
+    n = same.size
+    if step > 0 and n:
+        d = np.zeros(n)
+        j = np.flatnonzero(same)
+        d[j] = np.hypot(x[j] - x[j - 1], y[j] - y[j - 1])
+        s = np.cumsum(d)
+        first = ~same
+        s -= s[first][np.cumsum(first) - 1]  # path length since the run's first row
+        bucket = np.floor(s / step)
+        keep = first | np.r_[first[1:], True]
+        keep[1:] |= bucket[1:] != bucket[:-1]
+        rows = np.flatnonzero(keep)
+    else:
+        rows = np.arange(n)
+    # a kept row joins the kept row before it exactly when it joins its own predecessor: every
+    # run's first row is kept
+    a, b = _line_pieces(same[rows], max_pieces=max_pieces)
+    return rows[a], rows[b]
+
+
+def _speed_lines(x, y, a, b, values, *, cmap, norm, **kw):
+    """The pieces ``a -> b`` coloured by ``values``, as one LineCollection with one path per colour.
+
+    A collection of 50,000 two-point paths costs about a second to build and draw; grouped by
+    the colour the colour map gives each piece (exactly the colours a piece-per-path
+    collection draws: the map has a finite table) it is a few hundred paths.  Pieces are drawn
+    slowest colour first, so where a track crosses itself the faster passage is on top.
+    """
+    from matplotlib.collections import LineCollection
+
+    rgba = np.ascontiguousarray(cmap(norm(values), bytes=True))
+    key = rgba.view(np.uint32).ravel()
+    _, inv = np.unique(key, return_inverse=True)
+    inv = inv.ravel()
+    order = np.argsort(inv, kind="stable")
+    bounds = np.r_[0, np.cumsum(np.bincount(inv))]
+    groups = [order[i:j] for i, j in zip(bounds[:-1], bounds[1:])]
+    groups.sort(key=lambda g: values[g[0]])
+    paths = []
+    for g in groups:
+        v = np.full((g.size, 3, 2), np.nan)  # start, end, a NaN that breaks the path
+        v[:, 0, 0], v[:, 0, 1], v[:, 1, 0], v[:, 1, 1] = x[a[g]], y[a[g]], x[b[g]], y[b[g]]
+        paths.append(v.reshape(-1, 2))
+    lc = LineCollection(paths, cmap=cmap, norm=norm, **kw)
+    lc.set_array(np.array([values[g[0]] for g in groups], dtype=float))
+    return lc
+
+
 def plot_trajectories(
     df: pd.DataFrame,
     *,
@@ -187,7 +213,7 @@ def plot_trajectories(
     arrows_every_s: float | None = None,
     vmax_ms: float | None = None,
     title: str | None = None,
-    max_points: int = 50_000,
+    max_points: int = MAX_LINE_PIECES,
 ):
     """Draw drifter tracks coloured by speed, with starts, ends, surfing events and spikes marked.
 
@@ -196,6 +222,7 @@ def plot_trajectories(
     df : DataFrame
         Velocity-stage table: ``drifter``, ``segment``, ``easting``/``northing``
         (and ``x``/``y`` in a local frame), ``speed`` (m/s), optionally ``u``, ``v``.
+        Only these columns are read (and ``rejected``, ``flag``, ``time``).
     ax : matplotlib Axes, optional
         Axes to draw into (a new figure otherwise).
     local : bool, default True
@@ -224,26 +251,28 @@ def plot_trajectories(
     title : str, optional
         Axes title.
     max_points : int, default 50000
-        Longer tables are drawn with every k-th sample (the figure cannot show
-        more; a 1e6-sample table would take seconds to draw).
+        At most this many line pieces are drawn.  Tracks are drawn through
+        half-pixel steps along their path (finer detail does not show), and
+        through every k-th of those if that is still more.
 
     Returns
     -------
     matplotlib.figure.Figure
 
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-    from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
 
-    spike_tab = _spike_table(df, spikes)
-    if len(df) > max_points:
-        df = df.iloc[:: int(np.ceil(len(df) / max_points))]
+    from driftproc.plots._labels import StartLabels
+    from driftproc.plots._mpl import pyplot
+
+    plt = pyplot()
     fr = frame_axes(df, local, frame, crs_epsg)
+    spike_xy = _spike_positions(df, spikes, fr)
     X, Y = _positions(df, fr)
+    n = len(df)
+    ok = np.isfinite(X) & np.isfinite(Y)
+    if "rejected" in df.columns:
+        ok &= ~df["rejected"].to_numpy(dtype=bool)
     own_figure = ax is None
     if ax is None:  # the figure's shape follows the data's, so equal axes leave little blank space
         fin = np.isfinite(X) & np.isfinite(Y)
@@ -253,56 +282,56 @@ def plot_trajectories(
         fig, ax = plt.subplots(figsize=(8.5, 1.6 + 7.0 * ratio), dpi=110, layout="constrained")
     else:
         fig = ax.figure
-    sp = df["speed"].to_numpy(dtype=float) if "speed" in df.columns else np.zeros(len(df))
-    seg = df["segment"].to_numpy() if "segment" in df.columns else np.zeros(len(df), int)
-    codes = pd.factorize(df["drifter"])[0] if len(df) else np.zeros(0, int)
-    ok = np.isfinite(X) & np.isfinite(Y)
-    if "rejected" in df.columns:
-        ok &= ~df["rejected"].to_numpy(dtype=bool)
-    # segments between consecutive samples of the same drifter and segment
-    same = np.zeros(len(df), bool)
-    if len(df) > 1:
+    sp = df["speed"].to_numpy(dtype=float) if "speed" in df.columns else np.zeros(n)
+    seg = df["segment"].to_numpy() if "segment" in df.columns else np.zeros(n, int)
+    codes, names = pd.factorize(df["drifter"]) if n else (np.zeros(0, int), [])
+    # pieces between consecutive samples of the same drifter and segment
+    same = np.zeros(n, bool)
+    if n > 1:
         same[1:] = (codes[1:] == codes[:-1]) & (seg[1:] == seg[:-1]) & ok[1:] & ok[:-1] & (seg[1:] >= 0)
-    a, b = _line_pieces(same, max_pieces=MAX_LINE_PIECES)
-    pts = np.stack([np.column_stack([X[a], Y[a]]), np.column_stack([X[b], Y[b]])], axis=1)
-    col = np.nan_to_num(0.5 * (sp[a] + sp[b]), nan=0.0)
+    # half a pixel along the track, in metres (equal axes: the longer side fills its box)
+    bb = ax.bbox
+    span = max(np.ptp(X[ok]) / max(bb.width, 1.0), np.ptp(Y[ok]) / max(bb.height, 1.0)) if ok.any() else 0.0
+    a, b = _track_pieces(X, Y, same, step=0.5 * float(span), max_pieces=max_points)
+    sa, sb = sp[a], sp[b]  # a piece's colour: its ends' mean speed, or the one end's that has one
+    col = np.nan_to_num(np.where(np.isnan(sa), sb, np.where(np.isnan(sb), sa, 0.5 * (sa + sb))), nan=0.0)
     if vmax_ms is None:
         fin = sp[np.isfinite(sp)]
         vmax_ms = float(np.percentile(fin, 99)) if fin.size else 1.0
         vmax_ms = max(vmax_ms, 0.1)
-    lc = LineCollection(list(pts), cmap="viridis", norm=plt.Normalize(0.0, vmax_ms), linewidths=1.6, zorder=2)
-    lc.set_array(col)
+    lc = _speed_lines(X, Y, a, b, col, cmap=plt.get_cmap("viridis"), norm=plt.Normalize(0.0, vmax_ms),
+                      linewidths=1.6, zorder=2)
     ax.add_collection(lc)
     cb = fig.colorbar(lc, ax=ax, shrink=0.8, pad=0.02, extend="max", extendfrac=0.03)
-    cb.set_label("speed (m s$^{-1}$)")
+    cb.set_label("speed (m s\u207b\u00b9)")  # Unicode, not mathtext: its parser costs 0.1 s to load
     handles = [Line2D([], [], ls="", marker="o", ms=6, mfc="white", mec="k", label="start"),
                Line2D([], [], ls="", marker="s", ms=5, mfc="k", mec="k", label="end")]
-    # start and end of each drifter's track; the names are placed once the axes' limits are known
-    starts = []
-    for c in np.unique(codes):
-        rows = np.flatnonzero((codes == c) & ok)
-        if not rows.size:
-            continue
-        a, b = rows[0], rows[-1]
-        ax.plot(X[a], Y[a], "o", ms=6, mfc="white", mec="k", zorder=5)
-        ax.plot(X[b], Y[b], "s", ms=5, mfc="k", mec="k", zorder=5)
-        starts.append((str(df["drifter"].iloc[a]), X[a], Y[a]))
+    # start and end of each drifter's track
+    rows = np.flatnonzero(ok)
+    c_ok = codes[rows]
+    present, first = np.unique(c_ok, return_index=True)
+    last = rows[c_ok.size - 1 - np.unique(c_ok[::-1], return_index=True)[1]]
+    first = rows[first]
+    if first.size:
+        ax.plot(X[first], Y[first], "o", ls="", ms=6, mfc="white", mec="k", zorder=5)
+        ax.plot(X[last], Y[last], "s", ls="", ms=5, mfc="k", mec="k", zorder=5)
+    starts = [(str(names[c]), X[r], Y[r]) for c, r in zip(present, first)]
     # surfing events at their positions before rejection
     sdf = surfing if surfing is not None else df
-    if "surfing" in sdf.columns and sdf["surfing"].to_numpy(dtype=bool).any():
-        m = sdf["surfing"].to_numpy(dtype=bool)
-        sx, sy = _positions(sdf, fr, raw=True)
-        if np.isfinite(sx[m]).any():
-            ax.plot(sx[m], sy[m], "x", color="tab:red", ms=4, mew=1.0, zorder=4)
+    if "surfing" in sdf.columns:
+        m = np.flatnonzero(sdf["surfing"].to_numpy(dtype=bool))
+        sx, sy = _positions(sdf, fr, raw=True, rows=m)
+        if np.isfinite(sx).any():
+            ax.plot(sx, sy, "x", ls="", color="tab:red", ms=4, mew=1.0, zorder=4)
             handles.append(Line2D([], [], ls="", marker="x", color="tab:red", ms=5, mew=1.2,
                                   label="surfing (rejected)"))
-    if spike_tab is not None and len(spike_tab):
-        kx, ky = _positions(spike_tab, fr, raw=True)
-        ax.plot(kx, ky, "+", color="k", ms=7, mew=1.2, zorder=4)
+    if spike_xy is not None and len(spike_xy[0]):
+        ax.plot(*spike_xy, "+", ls="", color="k", ms=7, mew=1.2, zorder=4)
         handles.append(Line2D([], [], ls="", marker="+", color="k", ms=7, mew=1.2,
-                              label=f"rejected spike ({len(spike_tab)})"))
-    if arrows_every_s and {"u", "v"} <= set(df.columns) and len(df):
-        t = (df["time"] - df["time"].iloc[0]).dt.total_seconds().to_numpy()
+                              label=f"rejected spike ({len(spike_xy[0])})"))
+    if arrows_every_s and {"u", "v"} <= set(df.columns) and n:
+        t_ns = pd.DatetimeIndex(df["time"]).as_unit("ns").asi8
+        t = (t_ns - t_ns[0]) / 1e9
         pick = ok & np.isfinite(df["u"].to_numpy(dtype=float)) & (np.mod(np.round(t), arrows_every_s) == 0)
         if fr["swap"] and "u_cross" in df.columns:
             U, V = df["u_long"].to_numpy(dtype=float), df["u_cross"].to_numpy(dtype=float)
@@ -317,7 +346,8 @@ def plot_trajectories(
     ax.autoscale_view()
     ax.ticklabel_format(useOffset=False, style="plain")
     ax.grid(True, lw=0.3, alpha=0.5)
-    _label_starts(ax, starts, np.column_stack([X[ok], Y[ok]]))
+    # names next to the starts, placed when the axes are drawn (final limits): one draw, not two
+    StartLabels(ax, starts, np.column_stack([X[ok], Y[ok]]))
     if fr["origin_text"]:
         ax.text(0.0, 1.01, fr["origin_text"], transform=ax.transAxes, fontsize=7.5, color="0.3",
                 ha="left", va="bottom")
@@ -347,4 +377,4 @@ def save_trajectory_figure(df: pd.DataFrame, path, **kwargs):
     """
     from driftproc.plots._mpl import write_figure
 
-    return write_figure(plot_trajectories(df, **kwargs), path, bbox_inches="tight")
+    return write_figure(plot_trajectories(df, **kwargs), path)
