@@ -124,15 +124,13 @@ def _naive(x):
 
 
 def _spans(ax, colour):
-    """(start, end) times of the shaded spans of one colour in ``ax`` (collections, axes-high)."""
-    rgb = matplotlib.colors.to_rgb(colour)
+    """(start, end) times of the shaded spans of one colour (or the hatched ones) in ``ax``."""
     out = []
-    for c in ax.collections:
-        fc = c.get_facecolor()
-        if len(fc) and tuple(fc[0][:3]) == rgb:
-            for path in c.get_paths():
-                x = path.vertices[:, 0]
-                out.append(tuple(_naive(v) for v in (x.min(), x.max())))
+    for p in ax.patches:
+        if (p.get_hatch() is not None if colour == "hatch"
+                else tuple(p.get_facecolor()[:3]) == matplotlib.colors.to_rgb(colour)):
+            for poly in p.get_path().to_polygons(closed_only=False):
+                out.append((_naive(poly[:, 0].min()), _naive(poly[:, 0].max())))
     return sorted(out)
 
 
@@ -154,8 +152,8 @@ def test_timeseries_shades_surfing_and_edges_and_marks_windows(tmp_path):
                                     if isinstance(c, matplotlib.collections.LineCollection)]
     ends = sorted(_naive(seg[0, 0]) for seg in green[0].get_segments())
     assert ends == [t0 + 60 * s, t0 + 480 * s]
-    hatched = [c for c in axes[1].collections if c.get_hatch()]
-    assert len(hatched) == 1 and len(hatched[0].get_paths()) == 2
+    assert _spans(axes[1], "hatch") == [(t0, t0 + 60 * s), (t0 + 480 * s, t0 + 599 * s)]
+    assert not _spans(axes[0], "hatch")
     # the two components and speed, broken at the segment change (t = 400 s)
     speed = next(ln for ln in axes[0].lines if ln.get_label() == "speed")
     x = np.asarray(matplotlib.dates.date2num(speed.get_xdata()))
