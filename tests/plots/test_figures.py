@@ -227,3 +227,25 @@ def test_a_long_record_is_drawn_with_its_extremes():
 def test_trajectory_figure_file(tmp_path):
     out = save_trajectory_figure(_table(), tmp_path / "trajectory.png", frame=FRAME, title="t")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("kind", ["trajectory", "timeseries"])
+def test_a_run_figure_is_written_with_the_pixels_savefig_writes(tmp_path, kind):
+    from PIL import Image
+
+    from driftproc.plots._mpl import write_figure
+
+    draw = plot_trajectories if kind == "trajectory" else plot_timeseries
+    kw = {"frame": FRAME} if kind == "trajectory" else {}
+    write_figure(draw(_table(), **kw), tmp_path / "direct.png")
+    fig = draw(_table(), **kw)
+    fig.savefig(tmp_path / "savefig.png")
+    plt.close(fig)
+    direct, ref = Image.open(tmp_path / "direct.png"), Image.open(tmp_path / "savefig.png")
+    assert direct.mode == "RGB" and ref.mode == "RGBA" and direct.size == ref.size
+    np.testing.assert_array_equal(np.asarray(direct), np.asarray(ref.convert("RGB")))
+    assert direct.info.get("Software", "").startswith("Matplotlib")
+    assert direct.info["dpi"] == pytest.approx((110, 110), abs=0.01)
+    # another dpi, or any other savefig option, goes through savefig
+    write_figure(draw(_table(), **kw), tmp_path / "other.png", dpi=50)
+    assert Image.open(tmp_path / "other.png").size == (round(ref.size[0] * 50 / 110), round(ref.size[1] * 50 / 110))
