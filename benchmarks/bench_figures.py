@@ -9,12 +9,14 @@ inputs (made once, under ``benchmarks/_data/figures_*``): a 1,000-fix file and t
 
 Each size runs in a fresh child process, which times
 
-* the **first** call of each figure (the trajectory first, as ``run`` draws it): the import
-  of matplotlib and the plot module, font loading and the draw and write;
+* the import of ``matplotlib.pyplot`` (Agg), then the **first** call of each figure (the
+  trajectory first, as ``run`` draws it): font loading, first-use caches, the draw and write
+  (a fresh process pays import + first call; the run's figure worker pays the import while
+  the chain runs);
 * then ``--repeat`` **warm** calls of each, median and range,
 
 as wall and CPU time (user + sys of the process), with the extra peak memory of a call over
-the memory held before it (RSS sampled every 2 ms) and the PNG's size.
+the memory held before it (RSS sampled every 2 ms, after ``malloc_trim``) and the PNG's size.
 
 Run::
 
@@ -103,8 +105,19 @@ class PeakRSS:
         self.extra_mb = self.peak - self.base
 
 
+def _trim() -> None:
+    """Give freed heap pages back (glibc), so a call's extra peak is not hidden by pages kept resident."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
+
+
 def timed(fn):
     """Wall s, CPU s (this process, user + sys) and extra peak MB of one call."""
+    _trim()
     with PeakRSS() as m:
         c, t = time.process_time(), time.perf_counter()
         fn()
@@ -125,6 +138,14 @@ def child(folder: Path, repeat: int) -> dict:
             from driftproc.plots.timeseries import save_timeseries_figure as save
         return lambda: save(velocity, tmp / f"{name}.png", **kwargs[name])
 
+    assert "matplotlib" not in sys.modules, "the first call is to include matplotlib's import"
+
+    def import_pyplot():
+        from driftproc.plots._mpl import pyplot
+
+        pyplot()
+
+    res["import"] = timed(import_pyplot)
     for name in ("trajectory", "timeseries"):
         res[name] = {"first": timed(draw(name)), "warm": []}
     for _ in range(repeat):
@@ -152,7 +173,8 @@ def main(argv=None) -> int:
         out = subprocess.run([sys.executable, __file__, "--child", str(folder), "--repeat", str(args.repeat)],
                              check=True, capture_output=True, text=True).stdout
         r = json.loads(out.strip().splitlines()[-1])
-        print(f"{n:,} epochs: velocity table {r['rows']:,} rows x {r['columns']} columns")
+        print(f"{n:,} epochs: velocity table {r['rows']:,} rows x {r['columns']} columns; "
+              f"import matplotlib.pyplot in the fresh process: wall {r['import'][0]:.2f} s, CPU {r['import'][1]:.2f} s")
         for name in ("trajectory", "timeseries"):
             f, w = r[name]["first"], r[name]["warm"]
             wall = [x[0] for x in w]

@@ -352,7 +352,7 @@ def plot_trajectories(
         ax.text(0.0, 1.01, fr["origin_text"], transform=ax.transAxes, fontsize=7.5, color="0.3",
                 ha="left", va="bottom")
     if title:
-        ax.set_title(title, pad=14 if fr["origin_text"] else 6)
+        ax.set_title(title, pad=18 if fr["origin_text"] else 6)  # clear of the origin label
     if own_figure:  # below everything, outside the data (constrained layout makes room)
         fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
     else:
