@@ -249,3 +249,51 @@ def test_a_run_figure_is_written_with_the_pixels_savefig_writes(tmp_path, kind):
     # another dpi, or any other savefig option, goes through savefig
     write_figure(draw(_table(), **kw), tmp_path / "other.png", dpi=50)
     assert Image.open(tmp_path / "other.png").size == (round(ref.size[0] * 50 / 110), round(ref.size[1] * 50 / 110))
+
+
+def test_track_pieces_follow_the_path_and_never_cross_a_break():
+    from driftproc.plots.trajectory import _track_pieces
+
+    rng = np.random.default_rng(3)
+    n = 20_000
+    x, y = np.cumsum(rng.normal(size=n)), np.cumsum(rng.normal(size=n))
+    same = np.r_[False, rng.random(n - 1) > 0.002]
+    a, b = _track_pieces(x, y, same, step=5.0, max_pieces=n)
+    run = np.cumsum(~same)
+    assert np.all(b > a) and np.all(run[a] == run[b])  # never across a break
+    # consecutive within a run, covering it from its first row to its last
+    firsts, lasts = np.flatnonzero(~same), np.r_[np.flatnonzero(~same)[1:] - 1, n - 1]
+    long_runs = firsts[lasts > firsts]
+    assert set(long_runs) <= set(a) and set(lasts[lasts > firsts]) <= set(b)
+    cont = run[a[1:]] == run[b[:-1]]
+    np.testing.assert_array_equal(a[1:][cont], b[:-1][cont])
+    # each piece but a run's last spans at least one step of path, and few pieces are left
+    steps = np.hypot(np.diff(x), np.diff(y))
+    length = np.array([steps[i:j].sum() for i, j in zip(a, b)])
+    assert np.all(length[np.isin(b, lasts, invert=True)] >= 5.0 - 1.5 * steps.max())
+    assert a.size < n / 2
+    a2, b2 = _track_pieces(x, y, same, step=5.0, max_pieces=1000)
+    assert a2.size <= 1000 + long_runs.size and np.all(run[a2] == run[b2])
+
+
+def test_speed_lines_draw_each_piece_in_its_own_colour():
+    from driftproc.plots.trajectory import _speed_lines
+
+    rng = np.random.default_rng(4)
+    n = 3000
+    x, y = rng.random(n), rng.random(n)
+    a, b = np.arange(n - 1), np.arange(1, n)
+    v = rng.random(n - 1) * 1.4 - 0.1  # some below and above the scale
+    cmap, norm = plt.get_cmap("viridis"), matplotlib.colors.Normalize(0.0, 1.0)
+    lc = _speed_lines(x, y, a, b, v, cmap=cmap, norm=norm)
+    colours = lc.to_rgba(lc.get_array())
+    seen = {}
+    for path, colour in zip(lc.get_paths(), colours):
+        verts = path.vertices.reshape(-1, 3, 2)
+        assert np.isnan(verts[:, 2]).all()  # every piece ends in a break
+        for start in verts[:, 0]:
+            seen[tuple(start)] = tuple(colour)
+    assert len(seen) == n - 1
+    expected = cmap(norm(v))
+    for i in range(n - 1):
+        np.testing.assert_array_equal(seen[(x[a[i]], y[a[i]])], expected[i])

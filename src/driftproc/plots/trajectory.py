@@ -173,6 +173,23 @@ def _track_pieces(x: np.ndarray, y: np.ndarray, same: np.ndarray, *, step: float
     return rows[a], rows[b]
 
 
+def _colour_index(cmap, norm, values: np.ndarray) -> np.ndarray:
+    """The entry of ``cmap``'s table (under, over and bad after its ``N`` colours) each value is drawn in.
+
+    As ``Colormap.__call__`` computes it, so pieces grouped by it are drawn in exactly the
+    colours a collection of single pieces would have.
+    """
+    n = cmap.N
+    x = np.ma.getdata(norm(values)).astype(float) * n
+    x[x == n] = n - 1
+    with np.errstate(invalid="ignore"):
+        idx = x.astype(int)
+    idx[x < 0] = n
+    idx[x >= n] = n + 1
+    idx[np.isnan(x)] = n + 2
+    return idx
+
+
 def _speed_lines(x, y, a, b, values, *, cmap, norm, **kw):
     """The pieces ``a -> b`` coloured by ``values``, as one LineCollection with one path per colour.
 
@@ -183,14 +200,10 @@ def _speed_lines(x, y, a, b, values, *, cmap, norm, **kw):
     """
     from matplotlib.collections import LineCollection
 
-    rgba = np.ascontiguousarray(cmap(norm(values), bytes=True))
-    key = rgba.view(np.uint32).ravel()
-    _, inv = np.unique(key, return_inverse=True)
-    inv = inv.ravel()
-    order = np.argsort(inv, kind="stable")
+    inv = _colour_index(cmap, norm, values)
+    order = np.argsort(inv, kind="stable")  # by colour (slowest first), in time order within one
     bounds = np.r_[0, np.cumsum(np.bincount(inv))]
-    groups = [order[i:j] for i, j in zip(bounds[:-1], bounds[1:])]
-    groups.sort(key=lambda g: values[g[0]])
+    groups = [order[i:j] for i, j in zip(bounds[:-1], bounds[1:]) if j > i]
     paths = []
     for g in groups:
         v = np.full((g.size, 3, 2), np.nan)  # start, end, a NaN that breaks the path
