@@ -154,16 +154,20 @@ def _track_pieces(x: np.ndarray, y: np.ndarray, same: np.ndarray, *, step: float
     ([0, 3, 6], [3, 5, 7])
     """
     n = same.size
-    if step > 0 and n:
-        d = np.zeros(n)
-        j = np.flatnonzero(same)
-        d[j] = np.hypot(x[j] - x[j - 1], y[j] - y[j - 1])
-        s = np.cumsum(d)
-        first = ~same
-        s -= s[first][np.cumsum(first) - 1]  # path length since the run's first row
-        bucket = np.floor(s / step)
-        keep = first | np.r_[first[1:], True]
-        keep[1:] |= bucket[1:] != bucket[:-1]
+    if step > 0 and n > 1:
+        s = np.empty(n)  # path length since the run's first row (lean: 1e6 rows are 8 MB an array)
+        s[0] = 0.0
+        d = np.hypot(np.diff(x), np.diff(y))
+        d[~same[1:]] = 0.0
+        np.cumsum(d, out=s[1:])
+        del d
+        first = np.flatnonzero(~same)
+        s -= np.repeat(s[first], np.diff(np.r_[first, n]))
+        np.floor(s / step, out=s)  # the step each row is in
+        keep = ~same
+        keep[:-1] |= keep[1:]  # a run's last row
+        keep[-1] = True
+        keep[1:] |= s[1:] != s[:-1]
         rows = np.flatnonzero(keep)
     else:
         rows = np.arange(n)
@@ -275,7 +279,7 @@ def plot_trajectories(
     """
     from matplotlib.lines import Line2D
 
-    from driftproc.plots._labels import StartLabels
+    from driftproc.plots._labels import MAX_COUNTED, StartLabels
     from driftproc.plots._mpl import pyplot
 
     plt = pyplot()
@@ -360,7 +364,8 @@ def plot_trajectories(
     ax.ticklabel_format(useOffset=False, style="plain")
     ax.grid(True, lw=0.3, alpha=0.5)
     # names next to the starts, placed when the axes are drawn (final limits): one draw, not two
-    StartLabels(ax, starts, np.column_stack([X[ok], Y[ok]]))
+    counted = rows[:: max(1, rows.size // MAX_COUNTED)]  # the track points a name should not cover
+    StartLabels(ax, starts, np.column_stack([X[counted], Y[counted]]))
     if fr["origin_text"]:
         ax.text(0.0, 1.01, fr["origin_text"], transform=ax.transAxes, fontsize=7.5, color="0.3",
                 ha="left", va="bottom")
