@@ -297,3 +297,24 @@ def test_speed_lines_draw_each_piece_in_its_own_colour():
     expected = cmap(norm(v))
     for i in range(n - 1):
         np.testing.assert_array_equal(seen[(x[a[i]], y[a[i]])], expected[i])
+
+
+def test_interleaved_drifters_draw_as_sorted_ones():
+    df = _table()
+    mixed = df.sort_values(["time", "drifter"], kind="stable", ignore_index=True)  # rows of drifters interleaved
+    figs = [plot_timeseries(d) for d in (df, mixed)]
+    for a, b in zip(figs[0].axes, figs[1].axes):
+        for la, lb in zip(a.lines, b.lines):
+            np.testing.assert_array_equal(np.asarray(la.get_ydata(), float), np.asarray(lb.get_ydata(), float))
+        assert _spans(a, "tab:red") == _spans(b, "tab:red")
+    for f in figs:
+        plt.close(f)
+
+
+@pytest.mark.parametrize("rows", [1, 5])
+def test_tiny_tables_still_draw(tmp_path, rows):
+    df = _table(names=("D01",)).iloc[:rows].copy()
+    df.loc[:, "speed"] = np.nan
+    save_trajectory_figure(df, tmp_path / "t.png")
+    save_timeseries_figure(df, tmp_path / "s.png")
+    assert (tmp_path / "t.png").stat().st_size > 1000 and (tmp_path / "s.png").stat().st_size > 1000

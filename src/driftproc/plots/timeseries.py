@@ -217,6 +217,8 @@ def plot_timeseries(
         ax.grid(True, lw=0.3, alpha=0.5)
     if lo > hi:
         lo = hi = 0
+    if lo == hi:  # one sample: a second either side (equal limits make a singular axis)
+        lo, hi = lo - 1_000_000_000, hi + 1_000_000_000
     t0, t1 = np.datetime64(lo, "ns"), np.datetime64(hi, "ns")
     px_ns = (hi - lo) / max(axes[0].bbox.width, 1.0)  # one pixel of the time axis
     for ax, name, (t_ns, evs) in zip(axes, names, events):
