@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from driftproc.plots.timeseries import plot_timeseries, runs, save_timeseries_figure
+from driftproc.plots.timeseries import event_spans, plot_timeseries, runs, save_timeseries_figure, thin_line
 from driftproc.plots.trajectory import plot_trajectories, save_trajectory_figure
 
 E0, N0 = 381971.44, 6465645.20
@@ -118,27 +118,48 @@ def test_runs_are_the_true_stretches():
     assert [x.tolist() for x in runs(np.zeros(4, bool))] == [[], []]
 
 
+def _naive(x):
+    """A matplotlib date number as a naive UTC Timestamp."""
+    return pd.Timestamp(matplotlib.dates.num2date(x)).tz_localize(None)
+
+
+def _spans(ax, colour):
+    """(start, end) times of the shaded spans of one colour (or the hatched ones) in ``ax``."""
+    out = []
+    for p in ax.patches:
+        if (p.get_hatch() is not None if colour == "hatch"
+                else tuple(p.get_facecolor()[:3]) == matplotlib.colors.to_rgb(colour)):
+            for poly in p.get_path().to_polygons(closed_only=False):
+                out.append((_naive(poly[:, 0].min()), _naive(poly[:, 0].max())))
+    return sorted(out)
+
+
 def test_timeseries_shades_surfing_and_edges_and_marks_windows(tmp_path):
     df = _table()
     win = [("D02", "2024-03-01T00:01:00Z", "2024-03-01T00:08:00Z")]
     fig = plot_timeseries(df, windows=win)
     axes = fig.axes
     assert len(axes) == 3 and axes[0].get_ylabel().startswith("D01")
-    red = [p for p in axes[0].patches if p.get_facecolor()[:3] == matplotlib.colors.to_rgb("tab:red")]
-    assert len(red) == 1  # one surfing event on D01, t = 100 .. 119 s
-    x0, x1 = red[0].get_x(), red[0].get_x() + red[0].get_width()
-    t = matplotlib.dates.num2date
-    assert (t(x0).replace(tzinfo=None), t(x1).replace(tzinfo=None)) == (
-        pd.Timestamp("2024-03-01T00:01:40"),
-        pd.Timestamp("2024-03-01T00:01:59"),
-    )
-    grey = [p for p in axes[0].patches if p.get_facecolor()[:3] == matplotlib.colors.to_rgb("0.5")]
-    assert len(grey) == 3  # the edge zones: start, around the gap, end
-    green = [ln for ln in axes[1].lines if ln.get_color() == "tab:green"]
-    assert len(green) == 2 and not [ln for ln in axes[0].lines if ln.get_color() == "tab:green"]
+    t0 = pd.Timestamp("2024-03-01T00:00:00")
+    s = pd.Timedelta(1, "s")
+    # one surfing event on D01, t = 100 .. 119 s
+    assert _spans(axes[0], "tab:red") == [(t0 + 100 * s, t0 + 119 * s)]
+    # the edge zones: start, around the gap, end
+    assert _spans(axes[0], "0.5") == [(t0, t0 + 29 * s), (t0 + 370 * s, t0 + 429 * s), (t0 + 570 * s, t0 + 599 * s)]
+    # the window's ends dashed on D02 only, the time outside it hatched
+    green = [c for c in axes[1].collections if isinstance(c, matplotlib.collections.LineCollection)]
+    assert len(green) == 1 and not [c for c in axes[0].collections
+                                    if isinstance(c, matplotlib.collections.LineCollection)]
+    ends = sorted(_naive(seg[0, 0]) for seg in green[0].get_segments())
+    assert ends == [t0 + 60 * s, t0 + 480 * s]
+    assert _spans(axes[1], "hatch") == [(t0, t0 + 60 * s), (t0 + 480 * s, t0 + 599 * s)]
+    assert not _spans(axes[0], "hatch")
     # the two components and speed, broken at the segment change (t = 400 s)
     speed = next(ln for ln in axes[0].lines if ln.get_label() == "speed")
-    assert np.isnan(np.asarray(speed.get_ydata(), float)[400])
+    x = np.asarray(matplotlib.dates.date2num(speed.get_xdata()))
+    y = np.asarray(speed.get_ydata(), float)
+    i = int(np.flatnonzero(np.isnan(y))[0])
+    assert np.isnan(y).sum() == 1 and x[i - 1] < matplotlib.dates.date2num(t0 + 400 * s) <= x[i + 1]
     labels = [x.get_text() for x in fig.legends[0].get_texts()]
     assert {
         "speed",
@@ -155,6 +176,145 @@ def test_timeseries_shades_surfing_and_edges_and_marks_windows(tmp_path):
         plot_timeseries(df, windows=[("D01", "2024-03-01")])
 
 
+def test_event_spans_are_the_runs_widened_to_a_pixel():
+    rng = np.random.default_rng(1)
+    mask = rng.random(5000) < 0.3
+    t = np.cumsum(rng.integers(1, 4, 5000)) * 1_000_000_000
+    a, b = runs(mask)
+    lo, hi = event_spans(mask, t)
+    np.testing.assert_array_equal(lo, t[a])
+    np.testing.assert_array_equal(hi, t[b - 1])
+    w = 5e9
+    lo, hi = event_spans(mask, t, min_width_ns=w)
+    assert np.all(hi - lo >= w) and np.all(lo[1:] > hi[:-1])  # a pixel wide at least, disjoint
+    # every event lies inside one span, and every span holds an event
+    k = np.searchsorted(lo, t[a], side="right") - 1
+    assert np.all(k >= 0) and np.all(t[b - 1] <= hi[k]) and set(k) == set(range(lo.size))
+
+
+def test_thin_line_keeps_every_extreme_and_never_joins_a_break():
+    rng = np.random.default_rng(2)
+    n = 50_000
+    y = np.cumsum(rng.normal(size=n))
+    y[rng.random(n) < 0.001] = np.nan
+    brk = rng.random(n) < 0.0005
+    rows, starts = thin_line(y, brk, max_points=2000)
+    assert rows.size < 2000 + 4 * (brk.sum() + np.isnan(y).sum() + 1)
+    assert np.all(np.diff(rows) > 0) and np.isfinite(y[rows]).all()
+    # each unbroken piece of the full line: drawn through its first, last, lowest and highest sample
+    full, fstarts = thin_line(y, brk, max_points=n)
+    pieces = np.split(full, np.flatnonzero(fstarts)[1:])
+    drawn = np.split(rows, np.flatnonzero(starts)[1:])
+    assert len(pieces) == len(drawn)
+    for p, d in zip(pieces, drawn):
+        assert d[0] == p[0] and d[-1] == p[-1]
+        assert y[d].min() == y[p].min() and y[d].max() == y[p].max()
+
+
+def test_a_long_record_is_drawn_with_its_extremes():
+    df = _table(names=("D01",))
+    big = pd.concat([df] * 200, ignore_index=True)
+    big["time"] = pd.Timestamp("2024-03-01T00:00Z") + pd.to_timedelta(np.arange(len(big)), "s")
+    big["segment"] = np.arange(len(big)) // 600
+    big.loc[12_345, "speed"] = 3.0
+    fig = plot_timeseries(big, max_points=4000)
+    speed = next(ln for ln in fig.axes[0].lines if ln.get_label() == "speed")
+    y = np.asarray(speed.get_ydata(), float)
+    assert y.size < 4000 + 4 * 200 * 2 and np.nanmax(y) == 3.0
+    plt.close(fig)
+
+
 def test_trajectory_figure_file(tmp_path):
     out = save_trajectory_figure(_table(), tmp_path / "trajectory.png", frame=FRAME, title="t")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("kind", ["trajectory", "timeseries"])
+def test_a_run_figure_is_written_with_the_pixels_savefig_writes(tmp_path, kind):
+    from PIL import Image
+
+    from driftproc.plots._mpl import write_figure
+
+    draw = plot_trajectories if kind == "trajectory" else plot_timeseries
+    kw = {"frame": FRAME} if kind == "trajectory" else {}
+    write_figure(draw(_table(), **kw), tmp_path / "direct.png")
+    fig = draw(_table(), **kw)
+    fig.savefig(tmp_path / "savefig.png")
+    plt.close(fig)
+    direct, ref = Image.open(tmp_path / "direct.png"), Image.open(tmp_path / "savefig.png")
+    assert direct.mode == "RGB" and ref.mode == "RGBA" and direct.size == ref.size
+    np.testing.assert_array_equal(np.asarray(direct), np.asarray(ref.convert("RGB")))
+    assert direct.info.get("Software", "").startswith("Matplotlib")
+    assert direct.info["dpi"] == pytest.approx((110, 110), abs=0.01)
+    # another dpi, or any other savefig option, goes through savefig
+    write_figure(draw(_table(), **kw), tmp_path / "other.png", dpi=50)
+    assert Image.open(tmp_path / "other.png").size == (round(ref.size[0] * 50 / 110), round(ref.size[1] * 50 / 110))
+
+
+def test_track_pieces_follow_the_path_and_never_cross_a_break():
+    from driftproc.plots.trajectory import _track_pieces
+
+    rng = np.random.default_rng(3)
+    n = 20_000
+    x, y = np.cumsum(rng.normal(size=n)), np.cumsum(rng.normal(size=n))
+    same = np.r_[False, rng.random(n - 1) > 0.002]
+    a, b = _track_pieces(x, y, same, step=5.0, max_pieces=n)
+    run = np.cumsum(~same)
+    assert np.all(b > a) and np.all(run[a] == run[b])  # never across a break
+    # consecutive within a run, covering it from its first row to its last
+    firsts, lasts = np.flatnonzero(~same), np.r_[np.flatnonzero(~same)[1:] - 1, n - 1]
+    long_runs = firsts[lasts > firsts]
+    assert set(long_runs) <= set(a) and set(lasts[lasts > firsts]) <= set(b)
+    cont = run[a[1:]] == run[b[:-1]]
+    np.testing.assert_array_equal(a[1:][cont], b[:-1][cont])
+    # each piece but a run's last spans at least one step of path, and few pieces are left
+    steps = np.hypot(np.diff(x), np.diff(y))
+    length = np.array([steps[i:j].sum() for i, j in zip(a, b)])
+    assert np.all(length[np.isin(b, lasts, invert=True)] >= 5.0 - 1.5 * steps.max())
+    assert a.size < n / 2
+    a2, b2 = _track_pieces(x, y, same, step=5.0, max_pieces=1000)
+    assert a2.size <= 1000 + long_runs.size and np.all(run[a2] == run[b2])
+
+
+def test_speed_lines_draw_each_piece_in_its_own_colour():
+    from driftproc.plots.trajectory import _speed_lines
+
+    rng = np.random.default_rng(4)
+    n = 3000
+    x, y = rng.random(n), rng.random(n)
+    a, b = np.arange(n - 1), np.arange(1, n)
+    v = rng.random(n - 1) * 1.4 - 0.1  # some below and above the scale
+    cmap, norm = plt.get_cmap("viridis"), matplotlib.colors.Normalize(0.0, 1.0)
+    lc = _speed_lines(x, y, a, b, v, cmap=cmap, norm=norm)
+    colours = lc.to_rgba(lc.get_array())
+    seen = {}
+    for path, colour in zip(lc.get_paths(), colours):
+        verts = path.vertices.reshape(-1, 3, 2)
+        assert np.isnan(verts[:, 2]).all()  # every piece ends in a break
+        for start in verts[:, 0]:
+            seen[tuple(start)] = tuple(colour)
+    assert len(seen) == n - 1
+    expected = cmap(norm(v))
+    for i in range(n - 1):
+        np.testing.assert_array_equal(seen[(x[a[i]], y[a[i]])], expected[i])
+
+
+def test_interleaved_drifters_draw_as_sorted_ones():
+    df = _table()
+    mixed = df.sort_values(["time", "drifter"], kind="stable", ignore_index=True)  # rows of drifters interleaved
+    figs = [plot_timeseries(d) for d in (df, mixed)]
+    for a, b in zip(figs[0].axes, figs[1].axes):
+        for la, lb in zip(a.lines, b.lines):
+            np.testing.assert_array_equal(np.asarray(la.get_ydata(), float), np.asarray(lb.get_ydata(), float))
+        assert _spans(a, "tab:red") == _spans(b, "tab:red")
+    for f in figs:
+        plt.close(f)
+
+
+@pytest.mark.parametrize("rows", [1, 5])
+def test_tiny_tables_still_draw(tmp_path, rows):
+    df = _table(names=("D01",)).iloc[:rows].copy()
+    df.loc[:, "speed"] = np.nan
+    save_trajectory_figure(df, tmp_path / "t.png")
+    save_timeseries_figure(df, tmp_path / "s.png")
+    assert (tmp_path / "t.png").stat().st_size > 1000 and (tmp_path / "s.png").stat().st_size > 1000
