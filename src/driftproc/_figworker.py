@@ -62,7 +62,7 @@ def _warm() -> None:
 
     plt = pyplot()
     fig = plt.figure(figsize=(1, 1), dpi=20)
-    fig.text(0.5, 0.5, "0.1 m s$^{-1}$")
+    fig.text(0.5, 0.5, "0.1 m s\u207b\u00b9")
     fig.canvas.draw()
     plt.close(fig)
 
