@@ -15,7 +15,7 @@ from driftproc._figworker import MAX_INPUT_BYTES, FigureWorker, worker_wanted
 from driftproc.errors import RunFailed
 from driftproc.pipeline import _draw
 
-CAN_FORK = hasattr(os, "fork") and sys.platform.startswith("linux")
+CAN_FORK = hasattr(os, "fork") and sys.platform.startswith("linux") and len(os.sched_getaffinity(0)) >= 2
 
 
 def test_worker_wanted_follows_size_switch_and_threads(monkeypatch):

@@ -35,7 +35,7 @@ MAX_INPUT_BYTES = 64 << 20
 
 
 def worker_wanted(input_bytes: int) -> bool:
-    """Whether a forked figure worker pays off and is safe: ``fork``, one thread, small inputs.
+    """Whether a forked figure worker pays off and is safe: ``fork``, one thread, two cores, small inputs.
 
     ``DRIFTPROC_FIGURE_WORKER=0`` turns it off (``1`` forces it on for any size).
     """
@@ -47,6 +47,9 @@ def worker_wanted(input_bytes: int) -> bool:
     if not hasattr(os, "fork") or sys.platform == "darwin" or sys.platform.startswith("win"):
         return False
     if threading.active_count() > 1:  # a lock held by another thread would stay held in the child
+        return False
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    if cores < 2:  # one core: the child's imports would only take turns with the run's
         return False
     return env == "1" or input_bytes <= MAX_INPUT_BYTES
 
