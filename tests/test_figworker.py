@@ -114,3 +114,9 @@ def test_cli_run_with_and_without_the_worker_writes_the_same_files(sample_data, 
     assert a.replace_schema_metadata(None).equals(b.replace_schema_metadata(None))
     assert (outs["1"] / "summary.txt").read_text().replace("w1", "w0") == (outs["0"] / "summary.txt").read_text()
     assert not list(outs["1"].glob(".*"))  # no temporary file left behind by the child
+
+
+def test_no_worker_on_one_core(monkeypatch):
+    monkeypatch.delenv("DRIFTPROC_FIGURE_WORKER", raising=False)
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0}, raising=False)
+    assert worker_wanted(1000) is False
