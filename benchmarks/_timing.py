@@ -20,6 +20,9 @@ class Sample:
     wall_s: float
     cpu_s: float
     maxrss_mb: float
+    #: peak of the summed RSS of the process and its children (a run's figure worker), sampled
+    #: every 10 ms with psutil; NaN without psutil
+    tree_rss_mb: float = float("nan")
 
 
 @dataclass
@@ -45,23 +48,69 @@ class Series:
     def rss(self):
         return self._stat("maxrss_mb")
 
+    @property
+    def tree_rss(self):
+        return self._stat("tree_rss_mb")
+
     def text(self) -> str:
-        w, c, r = self.wall, self.cpu, self.rss
+        w, c, r, t = self.wall, self.cpu, self.rss, self.tree_rss
+        tree = f", with children {t[0]:5.0f} MB" if t[0] == t[0] and t[0] > r[0] + 1 else ""
         return (f"wall {w[0]:6.2f} s ({w[1]:.2f}-{w[2]:.2f}), CPU {c[0]:6.2f} s ({c[1]:.2f}-{c[2]:.2f}), "
-              f"peak RSS {r[0]:5.0f} MB")
+                f"peak RSS {r[0]:5.0f} MB{tree}")
+
+
+def _tree_sampler(pid: int):
+    """Start a thread sampling the summed RSS of ``pid`` and its descendants; returns (stop, peak)."""
+    import threading
+
+    try:
+        import psutil
+    except ImportError:
+        return (lambda: None), [float("nan")]
+    peak = [0.0]
+    done = threading.Event()
+
+    def loop():
+        try:
+            root = psutil.Process(pid)
+        except psutil.Error:
+            return
+        while not done.is_set():
+            total = 0
+            try:
+                for p in [root, *root.children(recursive=True)]:
+                    try:
+                        total += p.memory_info().rss
+                    except psutil.Error:
+                        pass
+            except psutil.Error:
+                break
+            peak[0] = max(peak[0], total / 2**20)
+            done.wait(0.01)
+
+    t = threading.Thread(target=loop, daemon=True)
+    t.start()
+
+    def stop():
+        done.set()
+        t.join()
+
+    return stop, peak
 
 
 def run_child(cmd: list[str], env: dict | None = None) -> Sample:
     """Run one command to completion; its own rusage (os.wait4), not all children's."""
     t = time.perf_counter()
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    stop, tree_peak = _tree_sampler(p.pid)
     _, status, ru = os.wait4(p.pid, 0)
     wall = time.perf_counter() - t
+    stop()
     err = p.stderr.read().decode(errors="replace") if p.stderr else ""
     p.returncode = os.waitstatus_to_exitcode(status)
     if p.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} exited {p.returncode}: {err[-2000:]}")
-    return Sample(wall, ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024)
+    return Sample(wall, ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024, max(tree_peak[0], ru.ru_maxrss / 1024))
 
 
 def driftproc_cmd() -> list[str]:

@@ -161,15 +161,20 @@ def driftproc_run(path: Path, out: Path, figure: bool = True, keep_stages: bool 
 
 
 def memory_scan(sizes: list[int], tmp: Path) -> None:
-    """Peak RSS of `driftproc run` (figure, default outputs) against the number of epochs."""
+    """Peak RSS of `driftproc run` (figure, default outputs) against the number of epochs.
+
+    The fit uses the peak of the process and its children together (a small run's figure worker),
+    sampled every 10 ms: shared copy-on-write pages count twice, so it errs high.
+    """
     import numpy as np
 
     pts = []
     for n in sizes:
         p = ensure_file(n)
         s = driftproc_run(p, tmp / f"mem{n}")
-        pts.append((n, s.maxrss_mb))
-        print(f"  {n:>9,} epochs: peak RSS {s.maxrss_mb:6.0f} MB, wall {s.wall_s:.1f} s")
+        pts.append((n, s.tree_rss_mb if s.tree_rss_mb == s.tree_rss_mb else s.maxrss_mb))
+        print(f"  {n:>9,} epochs: peak RSS {s.maxrss_mb:6.0f} MB (with children, sampled: {s.tree_rss_mb:6.0f} MB), "
+              f"wall {s.wall_s:.1f} s")
     if len(pts) >= 2:
         x, y = np.array(pts, float).T
         slope, icpt = np.polyfit(x, y, 1)
