@@ -15,7 +15,7 @@ from driftproc._figworker import MAX_INPUT_BYTES, FigureWorker, worker_wanted
 from driftproc.errors import RunFailed
 from driftproc.pipeline import _draw
 
-CAN_FORK = hasattr(os, "fork") and sys.platform.startswith("linux")
+CAN_FORK = hasattr(os, "fork") and sys.platform.startswith("linux") and len(os.sched_getaffinity(0)) >= 2
 
 
 def test_worker_wanted_follows_size_switch_and_threads(monkeypatch):
@@ -114,3 +114,9 @@ def test_cli_run_with_and_without_the_worker_writes_the_same_files(sample_data, 
     assert a.replace_schema_metadata(None).equals(b.replace_schema_metadata(None))
     assert (outs["1"] / "summary.txt").read_text().replace("w1", "w0") == (outs["0"] / "summary.txt").read_text()
     assert not list(outs["1"].glob(".*"))  # no temporary file left behind by the child
+
+
+def test_no_worker_on_one_core(monkeypatch):
+    monkeypatch.delenv("DRIFTPROC_FIGURE_WORKER", raising=False)
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0}, raising=False)
+    assert worker_wanted(1000) is False
