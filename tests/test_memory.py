@@ -12,8 +12,8 @@ from driftproc._memory import release_free_memory
 
 # In a fresh interpreter (a test process's heap is already fragmented its own way): a 16 MB
 # array freed raises glibc's mmap threshold to 16 MB (its dynamic threshold), so the 4 MB arrays
-# after it come from the heap, between small survivors; freeing them leaves the pages resident
-# (measured: 267 MB before and after the free) until they are released.
+# after it come from the heap, between 1 MB survivors; freeing them leaves the pages resident
+# (measured: 326 MB before and after the free, 87 MB after the release) until they are released.
 SCENARIO = """
 import numpy as np
 from driftproc._memory import release_free_memory
@@ -28,7 +28,7 @@ del x
 keep, big = [], []
 for _ in range(60):
     big.append(np.ones(1 << 19))
-    keep.append(np.ones(1 << 10))
+    keep.append(np.ones(1 << 17))  # 1 MB: no older hole of the heap fits it, it lands after the block
 before = rss()
 big.clear()
 after_free = rss()
