@@ -84,6 +84,7 @@ class KernelSet:
         self._identity = tuple(identity)
         self._registry: list[tuple[str, str, dict]] = []
         self._compiled: dict | None = None
+        self._jit: dict | None = None
 
     def kernel(self, name: str | None = None, **options) -> Callable:
         """Register a function as a kernel; ``options`` go to ``numba.njit`` (``cache=True`` always).
@@ -104,8 +105,30 @@ class KernelSet:
         return self._compiled is not None
 
     def compiled(self) -> dict:
-        """Name -> numba dispatcher of every kernel (imports numba on the first call)."""
+        """Name -> compiled kernel: the ahead-of-time build when one matches, else numba's JIT.
+
+        The kernels :data:`driftproc._aot.EXPORTS` lists come from the module built by
+        ``driftproc build-kernels`` when it matches the current sources and versions (numba is
+        then not imported); any other name, or a call whose argument types differ from the
+        exported ones, goes to :meth:`jit`.
+        """
         if self._compiled is None:
+            from driftproc import _aot
+
+            aot = _aot.load(self._globals.get("__name__", ""), lambda name: self.jit()[name])
+            self._compiled = self.jit() if aot is None else _Compiled(aot, self.jit)
+        return self._compiled
+
+    @property
+    def engine(self) -> str | None:
+        """"aot" or "numba" once :meth:`compiled` has run in this process, else None."""
+        if self._compiled is None:
+            return None
+        return "aot" if isinstance(self._compiled, _Compiled) else "numba"
+
+    def jit(self) -> dict:
+        """Name -> numba dispatcher of every kernel (imports numba on the first call)."""
+        if self._jit is None:
             from numba import njit
 
             if _SKIP_EXTENSIONS:
@@ -127,5 +150,16 @@ class KernelSet:
                 clone.__module__ = f.__module__
                 clone.__doc__ = f.__doc__
                 g[name] = njit(cache=True, **options)(clone)
-            self._compiled = {name: g[name] for name, _, _ in self._registry}
-        return self._compiled
+            self._jit = {name: g[name] for name, _, _ in self._registry}
+        return self._jit
+
+
+class _Compiled(dict):
+    """The ahead-of-time kernels; a name they lack is looked up in the JIT kernels."""
+
+    def __init__(self, aot: dict, jit: Callable[[], dict]):
+        super().__init__(aot)
+        self._jit = jit
+
+    def __missing__(self, name):
+        return self._jit()[name]
