@@ -26,10 +26,7 @@ import hashlib
 import importlib.machinery
 import importlib.util
 import os
-import shutil
 import sys
-import tempfile
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -80,8 +77,10 @@ def _export_name(module: str, kernel: str) -> str:
 
 
 def kernel_dir() -> Path:
-    """Folder of the built module: ``$DRIFTPROC_KERNEL_DIR``, else ``$XDG_CACHE_HOME/driftproc``
-    (``~/.cache/driftproc``)."""
+    """Folder of the built module.
+
+    ``$DRIFTPROC_KERNEL_DIR``, else ``$XDG_CACHE_HOME/driftproc`` (``~/.cache/driftproc``).
+    """
     env = os.environ.get(KERNEL_DIR_ENV)
     if env:
         return Path(env)
@@ -90,13 +89,24 @@ def kernel_dir() -> Path:
 
 
 def _numba_version() -> str:
-    """numba's version without importing numba (its import costs what this module saves)."""
-    from importlib.metadata import PackageNotFoundError, version
+    """The installed numba version, without importing numba (its import costs what this module saves).
 
-    try:
-        return version("numba")
-    except PackageNotFoundError:
+    Read from the name of numba's ``.dist-info`` folder beside the package (1 ms; the same through
+    ``importlib.metadata`` costs ~35 ms), else from ``importlib.metadata``.
+    """
+    spec = importlib.util.find_spec("numba")
+    if spec is None or not spec.origin:
         return "none"
+    site = Path(spec.origin).parent.parent
+    try:
+        infos = [n for n in os.listdir(site) if n.startswith("numba-") and n.endswith(".dist-info")]
+    except OSError:
+        infos = []
+    if len(infos) == 1:
+        return infos[0][len("numba-"):-len(".dist-info")]
+    from importlib.metadata import version
+
+    return version("numba")
 
 
 def module_name() -> str:
@@ -207,6 +217,9 @@ def build(folder: Path | None = None, *, verbose: bool = False) -> Path:
     whatever numba's build raises when one is missing.  Takes ~1 min on 2 cores.
     """
     import importlib
+    import shutil
+    import tempfile
+    import warnings
 
     folder = kernel_dir() if folder is None else Path(folder)
     target = module_path(folder)

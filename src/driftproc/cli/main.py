@@ -40,6 +40,7 @@ COMMANDS = {
     "grid": "driftproc.cli.analysis:grid",
     "dispersion": "driftproc.cli.analysis:dispersion",
     "exits": "driftproc.cli.analysis:exits",
+    "build-kernels": "driftproc.cli.build:build_kernels",
 }
 
 HELP = {
@@ -59,6 +60,7 @@ HELP = {
     "grid": "Binned Eulerian mean velocity (CF NetCDF, JSON, figure).",
     "dispersion": "Absolute and pair dispersion, K, T_L, FSLE, GPS-noise floor.",
     "exits": "Surfzone exits: events, exit rate per hour, retention curve.",
+    "build-kernels": "Compile the NMEA and filter kernels ahead of time (faster large inputs).",
 }
 
 

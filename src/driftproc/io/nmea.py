@@ -988,7 +988,9 @@ def _read_epochs(path: Path, ck_mode: int, chunk_bytes: int, engine: str = "auto
         if engine == "numba" and NUMBA_THREADS > 1 and size > chunk_bytes:
             from concurrent.futures import ThreadPoolExecutor
 
-            ex = ThreadPoolExecutor(NUMBA_THREADS)
+            _K.compiled()  # the ahead-of-time kernels (driftproc._aot) hold the GIL: no threads for them
+            if _K.engine == "numba":
+                ex = ThreadPoolExecutor(NUMBA_THREADS)
         results: list = []
         try:
             carry = b""
