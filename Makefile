@@ -32,6 +32,8 @@ $(BIN)/python:
 $(VENV)/.installed: pyproject.toml $(CONSTRAINTS) | $(BIN)/python
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -c $(CONSTRAINTS) -e ".[$(EXTRAS)]"
+	@# the large-input kernels compiled ahead of time (~20 s; needs a C compiler): optional
+	@$(DP) build-kernels 2>/dev/null || echo "note: kernels not built ahead of time (no C compiler?): large inputs use numba's JIT"
 	@touch $@
 
 venv: $(VENV)/.installed
