@@ -116,7 +116,7 @@ def test_nmea_aot_matches_golden_digests(aot):
 
 
 def test_read_nmea_aot_equals_jit_across_chunks(aot, tmp_path, monkeypatch):
-    """A file read in many small chunks (boundary merging, one thread) equals the JIT's read."""
+    """A file read in many small chunks (boundary merging) equals the JIT's read."""
     src = min((REPO / "sample_data" / "deployments").rglob("*.nmea"))
     p = tmp_path / "d.nmea"
     p.write_bytes(src.read_bytes()[:300_000])
@@ -222,3 +222,32 @@ def test_build_kernels_command_failure_is_one_line(tmp_path, monkeypatch):
     assert r.exit_code == 1
     assert "could not build the kernels (RuntimeError: error: command 'gcc' failed" in r.output
     assert "the numba JIT kernels will be used" in r.output
+
+
+def test_exported_kernels_release_the_gil(aot):
+    """While the AOT scan runs on a worker thread, this thread keeps running Python (no long pause).
+
+    The NMEA reader parses chunks on two threads; with the GIL held they would run one after the
+    other.  The longest pause of a Python loop here during a ~0.1 s scan shows which.
+    """
+    import threading
+    import time
+
+    line = b"$GPGGA,120000.00,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*5B\r\n"
+    buf = np.frombuffer(line * 900_000, np.uint8)  # 63 MB, ~0.1 s
+    kernels = nmea._K.compiled()
+    c = np.zeros(nmea.N_COUNTS, np.int64)
+    t = time.perf_counter()
+    nmea._run_kernels(kernels["_scan"], kernels["_merge"], buf, True, 0, c, as_lists=False)
+    alone = time.perf_counter() - t
+    worker = threading.Thread(target=nmea._run_kernels, args=(kernels["_scan"], kernels["_merge"], buf, True, 0, c),
+                              kwargs={"as_lists": False})
+    last = time.perf_counter()
+    worst = 0.0
+    worker.start()
+    while worker.is_alive():
+        now = time.perf_counter()
+        worst = max(worst, now - last)
+        last = now
+    worker.join()
+    assert worst < 0.5 * alone, (worst, alone)

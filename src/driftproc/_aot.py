@@ -22,6 +22,7 @@ without fastmath, so both give the same bits, which tests/test_aot.py checks.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.machinery
 import importlib.util
@@ -209,6 +210,31 @@ def _numba_type(t):
     return types.Array(getattr(types, dtype), ndim, "C", readonly=readonly)
 
 
+@contextlib.contextmanager
+def _exports_release_gil():
+    """Entry points that release the GIL around the native call, as ``njit(nogil=True)`` wrappers do.
+
+    pycc compiles its exports with default flags (the GIL held: the NMEA reader's two threads
+    would run one after the other).  Its wrapper is numba's CPython call wrapper, which releases
+    the GIL after unboxing the arguments and takes it back before boxing the result when the
+    ``release_gil`` flag is set; this sets it for the build (a name in ``numba.pycc.compiler``).
+    """
+    import numba.pycc.compiler as pcc
+
+    base = pcc.Flags
+
+    class NogilFlags(base):  # type: ignore[misc, valid-type]
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.release_gil = True
+
+    pcc.Flags = NogilFlags
+    try:
+        yield
+    finally:
+        pcc.Flags = base
+
+
 def build(folder: Path | None = None, *, verbose: bool = False) -> Path:
     """Compile the exported kernels into ``module_path(folder)`` and return that path.
 
@@ -238,7 +264,7 @@ def build(folder: Path | None = None, *, verbose: bool = False) -> Path:
     tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=folder))
     try:
         cc.output_dir = str(tmp)
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _exports_release_gil():
             warnings.simplefilter("ignore")
             cc.compile()
         built = tmp / target.name

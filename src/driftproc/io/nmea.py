@@ -988,9 +988,7 @@ def _read_epochs(path: Path, ck_mode: int, chunk_bytes: int, engine: str = "auto
         if engine == "numba" and NUMBA_THREADS > 1 and size > chunk_bytes:
             from concurrent.futures import ThreadPoolExecutor
 
-            _K.compiled()  # the ahead-of-time kernels (driftproc._aot) hold the GIL: no threads for them
-            if _K.engine == "numba":
-                ex = ThreadPoolExecutor(NUMBA_THREADS)
+            ex = ThreadPoolExecutor(NUMBA_THREADS)
         results: list = []
         try:
             carry = b""
