@@ -39,10 +39,9 @@ def _test_module(rel: str):
 @pytest.fixture(scope="session")
 def kernel_dir(tmp_path_factory):
     """A folder holding the built module (built once for all xdist workers of the session)."""
-    if not any(shutil.which(c) for c in (os.environ.get("CC", "cc"), "cc", "gcc", "clang")):
-        pytest.skip("no C compiler: the ahead-of-time kernels cannot be built (the JIT kernels run)")
-    if importlib.util.find_spec("setuptools") is None:
-        pytest.skip("numba.pycc needs setuptools, which is not installed")
+    problem = _aot.build_problem()
+    if problem:
+        pytest.skip(f"the ahead-of-time kernels cannot be built here ({problem}): the JIT kernels run")
     root = tmp_path_factory.getbasetemp()
     if os.environ.get("PYTEST_XDIST_WORKER"):
         root = root.parent  # shared by the workers of this session
@@ -213,15 +212,15 @@ def test_build_kernels_command(aot):
     assert r.output.startswith("up to date: ") and _aot.module_path(aot).name in r.output
 
 
-def test_build_kernels_command_failure_is_one_line(tmp_path, monkeypatch):
-    def fail(folder=None, **kw):
-        raise RuntimeError("error: command 'gcc' failed: No such file or directory")
-
-    monkeypatch.setattr(_aot, "build", fail)
-    r = CliRunner().invoke(cli, ["build-kernels", "-o", str(tmp_path)])
-    assert r.exit_code == 1
-    assert "could not build the kernels (RuntimeError: error: command 'gcc' failed" in r.output
-    assert "the numba JIT kernels will be used" in r.output
+def test_build_kernels_without_a_compiler_is_one_line(tmp_path):
+    """No working C compiler (CC names none): exit 1, one line, nothing written; then the JIT runs."""
+    env = dict(os.environ, CC=str(tmp_path / "no-such-cc"))
+    out = subprocess.run([sys.executable, "-m", "driftproc.cli.main", "build-kernels", "-o", str(tmp_path / "k")],
+                         env=env, capture_output=True, text=True)
+    assert out.returncode == 1
+    assert out.stderr.strip().splitlines() == [
+        "Error: could not build the kernels (RuntimeError: no working C compiler); the numba JIT kernels will be used"]
+    assert not (tmp_path / "k").exists()
 
 
 def test_exported_kernels_release_the_gil(aot):

@@ -28,11 +28,12 @@ import importlib.machinery
 import importlib.util
 import os
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["EXPORTS", "AotKernel", "build", "kernel_dir", "load", "module_name", "module_path"]
+__all__ = ["EXPORTS", "AotKernel", "build", "build_problem", "kernel_dir", "load", "module_name", "module_path"]
 
 #: environment variable naming the folder of the built kernel module
 KERNEL_DIR_ENV = "DRIFTPROC_KERNEL_DIR"
@@ -210,6 +211,22 @@ def _numba_type(t):
     return types.Array(getattr(types, dtype), ndim, "C", readonly=readonly)
 
 
+def build_problem() -> str | None:
+    """Why :func:`build` cannot work here (no setuptools, no C compiler, no Python headers), or None."""
+    import sysconfig
+
+    if importlib.util.find_spec("setuptools") is None:
+        return "numba.pycc needs setuptools, which is not installed"
+    if not (Path(sysconfig.get_paths()["include"]) / "Python.h").is_file():
+        return "Python's C headers (Python.h) are not installed"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # pycc's pending-deprecation warning
+        from numba.pycc.platform import external_compiler_works
+    if not external_compiler_works():
+        return "no working C compiler"
+    return None
+
+
 @contextlib.contextmanager
 def _exports_release_gil():
     """Entry points that release the GIL around the native call, as ``njit(nogil=True)`` wrappers do.
@@ -245,8 +262,10 @@ def build(folder: Path | None = None, *, verbose: bool = False) -> Path:
     import importlib
     import shutil
     import tempfile
-    import warnings
 
+    problem = build_problem()
+    if problem:
+        raise RuntimeError(problem)
     folder = kernel_dir() if folder is None else Path(folder)
     target = module_path(folder)
     folder.mkdir(parents=True, exist_ok=True)
