@@ -11,7 +11,9 @@ Python that numba compiles and stay plain Python at module level (numba is not i
 rebuilt from the function's own code object over a copy of the module's globals in which the
 other kernels' names are bound to their compiled dispatchers, so a compiled kernel calls
 compiled helpers.  The numba cache works as for decorated functions (same file, same
-qualified name).
+qualified name).  When ``driftproc build-kernels`` has compiled the large-input kernels ahead
+of time (:mod:`driftproc._aot`) and the build matches the current sources and versions,
+:meth:`KernelSet.compiled` returns those instead and numba is not imported at all.
 
 Plain Python gives the same results as numba as long as the kernel's arithmetic is IEEE
 double or integer arithmetic that does not overflow int64 (see :func:`wrap_i64` for integers
