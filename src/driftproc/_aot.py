@@ -28,6 +28,7 @@ import importlib.machinery
 import importlib.util
 import os
 import sys
+import threading
 import warnings
 from pathlib import Path
 
@@ -165,18 +166,22 @@ def _checker(t):
 _loaded: dict[Path, object] = {}
 
 
+_import_lock = threading.Lock()
+
+
 def _import(path: Path):
-    """The extension module at path (once per process)."""
-    mod = _loaded.get(path)
-    if mod is None:
-        name = path.name.split(".", 1)[0]
-        spec = importlib.util.spec_from_file_location(name, path)
-        if spec is None or spec.loader is None:
-            raise ImportError(f"cannot load {path}")
-        mod = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mod)
-        _loaded[path] = mod
-    return mod
+    """The extension module at path (once per process: the NMEA reader's threads may ask together)."""
+    with _import_lock:
+        mod = _loaded.get(path)
+        if mod is None:
+            name = path.name.split(".", 1)[0]
+            spec = importlib.util.spec_from_file_location(name, path)
+            if spec is None or spec.loader is None:
+                raise ImportError(f"cannot load {path}")
+            mod = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(mod)
+            _loaded[path] = mod
+        return mod
 
 
 def load(module: str, fallback, folder: Path | None = None) -> dict | None:
