@@ -224,9 +224,12 @@ def build_problem() -> str | None:
         return "numba.pycc needs setuptools, which is not installed"
     if not (Path(sysconfig.get_paths()["include"]) / "Python.h").is_file():
         return "Python's C headers (Python.h) are not installed"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # pycc's pending-deprecation warning
-        from numba.pycc.platform import external_compiler_works
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # pycc's pending-deprecation warning
+            from numba.pycc.platform import external_compiler_works
+    except ImportError as e:  # pycc is pending deprecation in numba
+        return f"numba.pycc is not available ({e})"
     if not external_compiler_works():
         return "no working C compiler"
     return None
