@@ -9,13 +9,21 @@ dashed lines with the time outside them hatched.  Segments are never joined
 across a gap.
 
 matplotlib is imported inside the functions (with the Agg backend), so
-importing this module costs nothing.
+importing this module costs nothing; pandas is never imported here: a table
+is read through :func:`driftproc.plots.data.figure_data` (numpy arrays), which
+the run's figure worker is sent instead of the DataFrame.
 """
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
+
+from driftproc.plots.data import FigureData, figure_data, utc_ns
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["event_spans", "plot_timeseries", "runs", "save_timeseries_figure", "thin_line"]
 
@@ -111,9 +119,8 @@ def _broken(t: np.ndarray, y: np.ndarray, rows: np.ndarray, starts: np.ndarray):
     return np.insert(tt, at, tt[at]), np.insert(yy, at, np.nan)
 
 
-def _components(df: pd.DataFrame, local: bool):
-    cols = set(df.columns)
-    if local and {"u_cross", "u_long"} <= cols and np.isfinite(df["u_cross"].to_numpy(float)).any():
+def _components(data: FigureData, local: bool):
+    if local and "u_cross" in data and "u_long" in data and np.isfinite(data["u_cross"]).any():
         return ("u_cross", "cross-shore (onshore +)"), ("u_long", "longshore")
     return ("u", "u (grid east)"), ("v", "v (grid north)")
 
@@ -129,7 +136,7 @@ def _drifter_rows(codes: np.ndarray, n_names: int) -> list:
 
 
 def plot_timeseries(
-    df: pd.DataFrame,
+    df: pd.DataFrame | FigureData,
     *,
     local: bool = True,
     windows=None,
@@ -140,17 +147,20 @@ def plot_timeseries(
 
     Parameters
     ----------
-    df : DataFrame
+    df : DataFrame or FigureData
         Velocity-stage table: ``drifter``, ``time``, ``segment``, ``u``,
         ``v``, ``speed`` (m/s), optionally ``u_cross``/``u_long``,
-        ``surfing``, ``edge``.  Only these columns are read.
+        ``surfing``, ``edge``.  Only these columns are read, through
+        :func:`~driftproc.plots.data.figure_data` (its result draws the same
+        figure without pandas).
     local : bool, default True
         Plot the cross-shore and longshore components when the table has
         them, else ``u`` and ``v``.
     windows : iterable of (drifter, start, end), optional
-        Deployment windows (times as anything :class:`pandas.Timestamp`
-        reads, UTC when naive): dashed lines at both ends, the time outside
-        them hatched.  A drifter may have several windows.
+        Deployment windows (times as ISO 8601 strings, ``datetime`` or
+        ``numpy.datetime64``, UTC when naive: :func:`~driftproc.plots.data.utc_ns`):
+        dashed lines at both ends, the time outside them hatched.  A drifter
+        may have several windows.
     title : str, optional
         Figure title.
     max_points : int, default 20000
@@ -172,30 +182,27 @@ def plot_timeseries(
     from driftproc.plots._mpl import pyplot
 
     plt = pyplot()
-    codes, uniq = pd.factorize(df["drifter"])
-    names = [str(x) for x in uniq]
+    data = figure_data(df)  # the columns drawn (a DataFrame's, as views)
+    codes, names = data.codes, list(data.names)
     if not names:
         raise ValueError("no drifters to plot")
-    (c1, l1), (c2, l2) = _components(df, local)
+    (c1, l1), (c2, l2) = _components(data, local)
     win: dict[str, list] = {}
     for w in windows or ():
         try:
             d, a, b = w
         except (TypeError, ValueError):
             raise ValueError(f"a deployment window is (drifter, start, end), got {w!r}") from None
-        ta, tb = pd.Timestamp(a), pd.Timestamp(b)
-        ta = ta.tz_localize("UTC") if ta.tzinfo is None else ta.tz_convert("UTC")
-        tb = tb.tz_localize("UTC") if tb.tzinfo is None else tb.tz_convert("UTC")
-        win.setdefault(str(d), []).append((ta.value, tb.value))
+        win.setdefault(str(d), []).append((utc_ns(a), utc_ns(b)))
     n = len(names)
     fig, axes = plt.subplots(n, 1, figsize=(10, 0.6 + 2.1 * n), dpi=110, sharex=True, squeeze=False,
                              layout="constrained")
     axes = axes[:, 0]
     # the columns drawn, once each (no copy of the table: a 1e6-row table is 170 MB)
-    t_all = pd.DatetimeIndex(df["time"]).as_unit("ns").asi8  # UTC (naive times are taken as UTC)
-    seg_all = df["segment"].to_numpy() if "segment" in df.columns else np.zeros(len(df), np.int32)
-    cols = {c: df[c].to_numpy(dtype=float) for c in ("speed", c1, c2) if c in df.columns}
-    flags = {c: df[c].to_numpy(dtype=bool) for c in ("edge", "surfing") if c in df.columns}
+    t_all = data["time"]  # ns UTC
+    seg_all = data["segment"] if "segment" in data else np.zeros(len(data), np.int32)
+    cols = {c: data[c] for c in ("speed", c1, c2) if c in data}
+    flags = {c: data[c] for c in ("edge", "surfing") if c in data}
     lo, hi = np.iinfo(np.int64).max, np.iinfo(np.int64).min
     events: list[tuple[np.ndarray, list[tuple[np.ndarray, str, float]]]] = []
     for ax, name, rows in zip(axes, names, _drifter_rows(codes, n)):
@@ -284,13 +291,14 @@ def _spans_patch(ax, a_ns: np.ndarray, b_ns: np.ndarray, **kw):
     return PathPatch(Path(v.reshape(-1, 2), codes), transform=ax.get_xaxis_transform(), **kw)
 
 
-def save_timeseries_figure(df: pd.DataFrame, path, **kwargs):
+def save_timeseries_figure(df: pd.DataFrame | FigureData, path, **kwargs):
     """Draw :func:`plot_timeseries` and write it as PNG atomically.
 
     Parameters
     ----------
-    df : DataFrame
-        Velocity-stage table.
+    df : DataFrame or FigureData
+        Velocity-stage table, or :func:`~driftproc.plots.data.figure_data` of it
+        (drawn without importing pandas).
     path : path
         Output PNG (``timeseries.png`` in a run folder).
     **kwargs

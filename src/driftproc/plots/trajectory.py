@@ -11,23 +11,32 @@ the axes, the colour bar to the right, and drifter labels are kept inside the
 axes, so nothing covers the data or another label.
 
 matplotlib is imported inside the functions (with the Agg backend), so
-importing this module costs nothing.
+importing this module costs nothing; pandas is never imported here: a table
+is read through :func:`driftproc.plots.data.figure_data` (numpy arrays), which
+the run's figure worker is sent instead of the DataFrame.
 """
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
-import pandas as pd
+
+from driftproc.plots.data import FigureData, figure_data
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["frame_axes", "plot_trajectories", "save_trajectory_figure"]
 
 
-def frame_axes(df: pd.DataFrame, local: bool, meta_frame: dict | None = None, crs_epsg: int | None = None):
+def frame_axes(df: pd.DataFrame | FigureData, local: bool, meta_frame: dict | None = None,
+               crs_epsg: int | None = None):
     """The plotting frame of a table: columns, origin and axis labels.
 
     Parameters
     ----------
-    df : DataFrame
+    df : DataFrame or FigureData
         Table with ``x``/``y`` (local frame) and/or ``easting``/``northing``.
     local : bool
         Prefer the local frame when the table has finite ``x``.
@@ -45,7 +54,7 @@ def frame_axes(df: pd.DataFrame, local: bool, meta_frame: dict | None = None, cr
         ``xlabel``, ``ylabel`` and ``origin_text``.
 
     """
-    if local and {"x", "y"} <= set(df.columns) and np.isfinite(df["x"].to_numpy(dtype=float)).any():
+    if local and "x" in df and "y" in df and np.isfinite(np.asarray(df["x"], dtype=float)).any():
         org = ""
         if meta_frame and "origin_lat" in meta_frame:
             la, lo = float(meta_frame["origin_lat"]), float(meta_frame["origin_lon"])
@@ -55,8 +64,8 @@ def frame_axes(df: pd.DataFrame, local: bool, meta_frame: dict | None = None, cr
         return {"cols": ("y", "x"), "origin": (0.0, 0.0), "swap": True,
                 "xlabel": "longshore y (m from origin)", "ylabel": "cross-shore x (m from origin, onshore +)",
                 "origin_text": org}
-    e = df["easting"].to_numpy(dtype=float)
-    n = df["northing"].to_numpy(dtype=float)
+    e = np.asarray(df["easting"], dtype=float)
+    n = np.asarray(df["northing"], dtype=float)
     fin = np.isfinite(e) & np.isfinite(n)
     e0 = float(np.floor(np.min(e[fin]) / 100.0) * 100.0) if fin.any() else 0.0
     n0 = float(np.floor(np.min(n[fin]) / 100.0) * 100.0) if fin.any() else 0.0
@@ -73,35 +82,33 @@ def _thousands(v: float) -> str:
     return f"{v:,.0f}".replace(",", "\u2009")
 
 
-def _positions(tab: pd.DataFrame, fr: dict, raw: bool = False, rows=None):
+def _positions(tab: FigureData | dict[str, np.ndarray], fr: dict, raw: bool = False, rows=None):
     """Plot coordinates of a table's rows (all, or ``rows``); ``raw``: the positions before rejection."""
     cx, cy = fr["cols"]
-    if raw and f"{cx}_raw" in tab.columns and f"{cy}_raw" in tab.columns:
+    if raw and f"{cx}_raw" in tab and f"{cy}_raw" in tab:
         cx, cy = f"{cx}_raw", f"{cy}_raw"
-    x, y = tab[cx].to_numpy(dtype=float), tab[cy].to_numpy(dtype=float)
+    x, y = np.asarray(tab[cx], dtype=float), np.asarray(tab[cy], dtype=float)
     if rows is not None:
         x, y = x[rows], y[rows]
     return x - fr["origin"][0], y - fr["origin"][1]
 
 
-def _spike_positions(df: pd.DataFrame, spikes, fr: dict):
+def _spike_positions(data: FigureData, fr: dict):
     """Plot coordinates of the rejected spikes (at their raw positions), or None.
 
-    ``spikes``: a mask over ``df``, a table with positions, or None for df's ``SPIKE`` flag bit.
+    ``data.spikes``: a mask over the rows, a table with positions, or None for the ``SPIKE`` flag bit.
     """
+    spikes = data.spikes
     if spikes is None:
         from driftproc.schema import Flag
 
         bit = getattr(Flag, "SPIKE", None)
-        if bit is None or "flag" not in df.columns:
+        if bit is None or "flag" not in data:
             return None
-        spikes = (df["flag"].to_numpy() & int(bit)) != 0
-    if isinstance(spikes, pd.DataFrame):
+        spikes = (data["flag"] & int(bit)) != 0
+    if isinstance(spikes, dict):
         return _positions(spikes, fr, raw=True)
-    mask = np.asarray(spikes, dtype=bool)
-    if mask.shape != (len(df),):
-        raise ValueError(f"spikes mask has {mask.size} values for a table of {len(df)} rows")
-    return _positions(df, fr, raw=True, rows=np.flatnonzero(mask))
+    return _positions(data, fr, raw=True, rows=np.flatnonzero(spikes))
 
 
 #: line pieces drawn at most: the figure is about 900 pixels wide, and the track is first thinned
@@ -219,11 +226,11 @@ def _speed_lines(x, y, a, b, values, *, cmap, norm, **kw):
 
 
 def plot_trajectories(
-    df: pd.DataFrame,
+    df: pd.DataFrame | FigureData,
     *,
     ax=None,
     local: bool = True,
-    surfing: pd.DataFrame | None = None,
+    surfing: pd.DataFrame | dict[str, Any] | None = None,
     spikes=None,
     frame: dict | None = None,
     crs_epsg: int | None = None,
@@ -236,10 +243,12 @@ def plot_trajectories(
 
     Parameters
     ----------
-    df : DataFrame
+    df : DataFrame or FigureData
         Velocity-stage table: ``drifter``, ``segment``, ``easting``/``northing``
         (and ``x``/``y`` in a local frame), ``speed`` (m/s), optionally ``u``, ``v``.
-        Only these columns are read (and ``rejected``, ``flag``, ``time``).
+        Only these columns are read (and ``rejected``, ``flag``, ``time``), through
+        :func:`~driftproc.plots.data.figure_data` (its result draws the same figure
+        without pandas).
     ax : matplotlib Axes, optional
         Axes to draw into (a new figure otherwise).
     local : bool, default True
@@ -247,16 +256,16 @@ def plot_trajectories(
         origin) when the table has one, else in UTM metres from a labelled
         origin.  In the local frame x is drawn vertically (onshore up) and y
         horizontally, reversed so the view is from the sea.
-    surfing : DataFrame, optional
+    surfing : DataFrame or dict of arrays, optional
         A table with ``surfing`` and positions (e.g. the gaps table with the
         surfing stage's flags); its surfing samples are marked with red
-        crosses at their positions before rejection.  Default: the
-        ``surfing`` rows of ``df``.
-    spikes : array of bool or DataFrame, optional
+        crosses at their positions before rejection.  Default: the marks of
+        a :class:`FigureData` ``df``, else the ``surfing`` rows of ``df``.
+    spikes : array of bool, DataFrame or dict of arrays, optional
         Rejected spike fixes, marked with black plus signs: a boolean mask over
         the rows of ``df`` or a table of those fixes with positions.  Default:
-        the rows of ``df`` whose ``flag`` has the ``SPIKE`` bit (when the
-        schema defines it).
+        the spikes of a :class:`FigureData` ``df``, else the rows of ``df``
+        whose ``flag`` has the ``SPIKE`` bit (when the schema defines it).
     frame : dict, optional
         The stage file's local frame (``meta.frame``), to label the origin.
     crs_epsg : int, optional
@@ -283,13 +292,14 @@ def plot_trajectories(
     from driftproc.plots._mpl import pyplot
 
     plt = pyplot()
-    fr = frame_axes(df, local, frame, crs_epsg)
-    spike_xy = _spike_positions(df, spikes, fr)
-    X, Y = _positions(df, fr)
-    n = len(df)
+    data = figure_data(df, surfing=surfing, spikes=spikes)  # the columns drawn (a DataFrame's, as views)
+    fr = frame_axes(data, local, frame, crs_epsg)
+    spike_xy = _spike_positions(data, fr)
+    X, Y = _positions(data, fr)
+    n = len(data)
     ok = np.isfinite(X) & np.isfinite(Y)
-    if "rejected" in df.columns:
-        ok &= ~df["rejected"].to_numpy(dtype=bool)
+    if "rejected" in data:
+        ok &= ~data["rejected"]
     own_figure = ax is None
     if ax is None:  # the figure's shape follows the data's, so equal axes leave little blank space
         fin = np.isfinite(X) & np.isfinite(Y)
@@ -299,9 +309,9 @@ def plot_trajectories(
         fig, ax = plt.subplots(figsize=(8.5, 1.6 + 7.0 * ratio), dpi=110, layout="constrained")
     else:
         fig = ax.figure
-    sp = df["speed"].to_numpy(dtype=float) if "speed" in df.columns else np.zeros(n)
-    seg = df["segment"].to_numpy() if "segment" in df.columns else np.zeros(n, int)
-    codes, names = pd.factorize(df["drifter"]) if n else (np.zeros(0, int), [])
+    sp = data["speed"] if "speed" in data else np.zeros(n)
+    seg = data["segment"] if "segment" in data else np.zeros(n, int)
+    codes, names = data.codes, data.names
     # pieces between consecutive samples of the same drifter and segment
     same = np.zeros(n, bool)
     if n > 1:
@@ -332,12 +342,12 @@ def plot_trajectories(
     if first.size:
         ax.plot(X[first], Y[first], "o", ls="", ms=6, mfc="white", mec="k", zorder=5)
         ax.plot(X[last], Y[last], "s", ls="", ms=5, mfc="k", mec="k", zorder=5)
-    starts = [(str(names[c]), X[r], Y[r]) for c, r in zip(present, first)]
+    starts = [(names[c], X[r], Y[r]) for c, r in zip(present, first)]
     # surfing events at their positions before rejection
-    sdf = surfing if surfing is not None else df
-    if "surfing" in sdf.columns:
-        m = np.flatnonzero(sdf["surfing"].to_numpy(dtype=bool))
-        sx, sy = _positions(sdf, fr, raw=True, rows=m)
+    marks: FigureData | dict[str, np.ndarray] = data.surfing if data.surfing is not None else data
+    if "surfing" in marks:
+        m = np.flatnonzero(marks["surfing"])
+        sx, sy = _positions(marks, fr, raw=True, rows=m)
         if np.isfinite(sx).any():
             ax.plot(sx, sy, "x", ls="", color="tab:red", ms=4, mew=1.0, zorder=4)
             handles.append(Line2D([], [], ls="", marker="x", color="tab:red", ms=5, mew=1.2,
@@ -346,14 +356,14 @@ def plot_trajectories(
         ax.plot(*spike_xy, "+", ls="", color="k", ms=7, mew=1.2, zorder=4)
         handles.append(Line2D([], [], ls="", marker="+", color="k", ms=7, mew=1.2,
                               label=f"rejected spike ({len(spike_xy[0])})"))
-    if arrows_every_s and {"u", "v"} <= set(df.columns) and n:
-        t_ns = pd.DatetimeIndex(df["time"]).as_unit("ns").asi8
+    if arrows_every_s and "u" in data and "v" in data and n:
+        t_ns = data["time"]
         t = (t_ns - t_ns[0]) / 1e9
-        pick = ok & np.isfinite(df["u"].to_numpy(dtype=float)) & (np.mod(np.round(t), arrows_every_s) == 0)
-        if fr["swap"] and "u_cross" in df.columns:
-            U, V = df["u_long"].to_numpy(dtype=float), df["u_cross"].to_numpy(dtype=float)
+        pick = ok & np.isfinite(data["u"]) & (np.mod(np.round(t), arrows_every_s) == 0)
+        if fr["swap"] and "u_cross" in data:
+            U, V = data["u_long"], data["u_cross"]
         else:
-            U, V = df["u"].to_numpy(dtype=float), df["v"].to_numpy(dtype=float)
+            U, V = data["u"], data["v"]
         ax.quiver(X[pick], Y[pick], U[pick], V[pick], angles="xy", scale_units="xy", scale=0.02, width=0.002)
     ax.set_xlabel(fr["xlabel"])
     ax.set_ylabel(fr["ylabel"])
@@ -379,13 +389,14 @@ def plot_trajectories(
     return fig
 
 
-def save_trajectory_figure(df: pd.DataFrame, path, **kwargs):
+def save_trajectory_figure(df: pd.DataFrame | FigureData, path, **kwargs):
     """Draw :func:`plot_trajectories` and write it as PNG atomically.
 
     Parameters
     ----------
-    df : DataFrame
-        Velocity-stage table.
+    df : DataFrame or FigureData
+        Velocity-stage table, or :func:`~driftproc.plots.data.figure_data` of it
+        (drawn without importing pandas).
     path : path
         Output PNG.
     **kwargs
