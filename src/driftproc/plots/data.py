@@ -158,8 +158,9 @@ def _from_frame(df: Any) -> FigureData:
     import pandas as pd
 
     cols = {c: _frame_column(df, c) for c in (*FLOAT_COLUMNS, *BOOL_COLUMNS, *RAW_COLUMNS) if c in df.columns}
-    if "time" in df.columns:
-        cols["time"] = pd.DatetimeIndex(df["time"]).as_unit("ns").asi8  # UTC (naive times are taken as UTC)
+    if "time" in df.columns:  # ns UTC (naive times are taken as UTC); as_unit copies even when it is ns already
+        t = pd.DatetimeIndex(df["time"])
+        cols["time"] = (t if t.unit == "ns" else t.as_unit("ns")).asi8
     if len(df):
         codes, uniq = pd.factorize(df["drifter"])
         names = tuple(str(x) for x in uniq)
