@@ -33,7 +33,12 @@ threads.  The results are bit-identical (``tests/io/test_nmea_engines.py`` compa
 real logs, edge cases and fuzzed input): plain Python reads ``bytes`` (items are Python ints,
 like numba's promotion of uint8), wraps integer fields to int64 like numba's arithmetic
 (:func:`driftproc._jit.wrap_i64`), and hands a chunk to the compiled kernels when a value
-does not fit the narrower integer column numpy would cast it to.
+does not fit the narrower integer column numpy would cast it to.  Within the plain-Python
+engine the well-formed lines (``$...*hh`` and nothing else) of GGA, RMC, GLL, ZDA, GSA, GST
+and the only-counted types are decoded with whole-array numpy operations that do the kernels'
+arithmetic (:mod:`driftproc.io._nmea_vec`, ~5x faster than ``_scan`` byte by byte); every
+other line goes through ``_scan`` itself; the sentences are merged into epochs by
+``_merge``'s rules as whole-array reductions.
 """
 
 from __future__ import annotations
@@ -48,7 +53,7 @@ import numpy as np
 
 from driftproc._jit import KernelSet, wrap_i64
 from driftproc.errors import InputError, ParseError
-from driftproc.io.base import ReadResult, make_raw
+from driftproc.io.base import NAT, ReadResult, raw_columns
 from driftproc.schema import KNOT_MS, Flag
 
 __all__ = ["read_nmea", "parse_nmea_bytes", "CHECKSUM_MODES", "ENGINES", "PYTHON_MAX_BYTES"]
@@ -69,9 +74,10 @@ DAY_NS = 86400 * NS_PER_S
 
 #: up to this many bytes per process are parsed by the kernels run as plain Python, the rest by
 #: the same kernels compiled with numba (see "Two engines" in the module docstring).  Measured
-#: (docs/processing.md section 7): plain Python costs ~0.55 s of CPU per MB; importing numba and
-#: loading its cached kernels ~0.8-1.2 s per process, so the two cost the same near 1.5-2 MB.
-PYTHON_MAX_BYTES = 3 << 19  # 1.5 MiB
+#: (2-core machine, loaded): the plain-Python engine with its vectorised route costs ~0.1 s of
+#: CPU per MB (0.55 s before it) and ~35 MB of memory per MB; importing numba and loading its
+#: cached kernels 1.0-1.4 s per process.  4 MiB keeps plain Python well below that cost.
+PYTHON_MAX_BYTES = 4 << 20  # 4 MiB
 ENGINES = ("auto", "python", "numba")
 #: files above this size get a progress bar (stderr on a terminal, not with -q)
 PROGRESS_MIN_BYTES = 64 << 20
@@ -786,7 +792,7 @@ _EPOCH_FIELDS = [
 _CK = {"verify": 0, "require": 1, "ignore": 2}
 
 
-def _parse_chunk(data: bytes, final: bool, ck_mode: int, counts: np.ndarray, engine: str):
+def _parse_chunk(data: bytes | memoryview, final: bool, ck_mode: int, counts: np.ndarray, engine: str):
     """Scan and merge one line-aligned chunk with the kernels run by ``engine``.
 
     ``engine="python"`` runs the kernels as plain Python over ``bytes`` (whose items are
@@ -798,7 +804,12 @@ def _parse_chunk(data: bytes, final: bool, ck_mode: int, counts: np.ndarray, eng
     if engine == "python":
         c = np.zeros(N_COUNTS, np.int64)
         try:
-            ep, used = _run_kernels(_scan, _merge, bytes(data), final, ck_mode, c, as_lists=True)
+            if final:  # whole lines: scanned (well-formed lines) and merged vectorised, io/_nmea_vec.py
+                from driftproc.io._nmea_vec import merge_sentences
+
+                ep, used = merge_sentences(_scan_lines(bytes(data), ck_mode, c)), len(data)
+            else:
+                ep, used = _run_kernels(_scan, _merge, bytes(data), final, ck_mode, c, as_lists=True)
         except (OverflowError, ValueError):
             log.debug("a field out of range for the plain-Python kernels; parsing the chunk compiled")
         else:
@@ -813,13 +824,25 @@ def _run_kernels(scan, merge, buf, final, ck_mode, counts, *, as_lists: bool):
     cap = buf.count(b"$") + 1 if isinstance(buf, bytes) else int(np.count_nonzero(buf == 36)) + 1
     s = {name: np.empty(cap, dt) for name, dt in _SENT_FIELDS}
     nsent, used = scan(buf, final, ck_mode, *(s[name] for name, _ in _SENT_FIELDS), counts)
-    s = {k: v[:nsent] for k, v in s.items()}
+    return _merge_sentences(merge, {k: v[:nsent] for k, v in s.items()}, as_lists=as_lists), used
+
+
+def _scan_lines(data: bytes, ck_mode: int, counts: np.ndarray) -> dict:
+    """The sentences of whole lines, as plain-Python ``_scan`` finds them (vectorised where it can)."""
+    from driftproc.io._nmea_vec import scan_sentences
+
+    return scan_sentences(data, ck_mode, counts)
+
+
+def _merge_sentences(merge, s: dict, *, as_lists: bool) -> dict:
+    """Epochs of the sentence columns ``s`` (``_merge`` run plain or compiled)."""
+    nsent = len(s["typ"])
     e = {name: np.empty(max(nsent, 1), dt) for name, dt in _EPOCH_FIELDS}
     # plain Python reads list items (Python ints/floats: numba's typing of `1 << t` on an int8 t
     # is int64, numpy's would be int8)
     ins = [s[name].tolist() if as_lists else s[name] for name, _ in _SENT_FIELDS]
     ne = merge(*ins, *(e[name] for name, _ in _EPOCH_FIELDS))
-    return {k: v[:ne] for k, v in e.items()}, used
+    return {k: v[:ne] for k, v in e.items()}
 
 
 #: bytes this process has parsed with the plain-Python kernels by the ``auto`` engine choice
@@ -947,7 +970,7 @@ def _read_epochs(path: Path, ck_mode: int, chunk_bytes: int, engine: str = "auto
         engine = _choose_engine(engine, size)
         bar = _Bar(size, path.name, progress)
 
-        def work(data: bytes):
+        def work(data: bytes | memoryview):
             c = np.zeros(N_COUNTS, np.int64)
             ep, _ = _parse_chunk(data, True, ck_mode, c, engine)
             return ep, c
@@ -970,26 +993,34 @@ def _read_epochs(path: Path, ck_mode: int, chunk_bytes: int, engine: str = "auto
         try:
             carry = b""
             while True:
-                block = f.read(chunk_bytes)
-                sha.update(block)
-                total += len(block)
-                bar.update(len(block))
-                if not block:
+                # read straight after the carried tail into a new buffer (one copy of the bytes, not
+                # three: chunks in flight on the worker threads keep their own buffers)
+                k = len(carry)
+                # sized to what is left (+64 kB for a file still growing): a bytearray is zero-filled,
+                # 16 MB of it costs 35 ms on a 138 kB file
+                buf = bytearray(k + min(chunk_bytes, max(size - total, 0) + (64 << 10)))
+                buf[:k] = carry
+                got = f.readinto(memoryview(buf)[k:])
+                end = k + got
+                sha.update(memoryview(buf)[k:end])
+                total += got
+                bar.update(got)
+                data: bytes | memoryview
+                if not got:
                     data, carry = carry, b""
                 else:
-                    data = carry + block
-                    cut = max(data.rfind(b"\n"), data.rfind(b"\r")) + 1
-                    if cut <= 0 and len(data) < 4 * chunk_bytes:
-                        carry = data  # no line end yet: read more
+                    cut = max(buf.rfind(b"\n", 0, end), buf.rfind(b"\r", 0, end)) + 1
+                    if cut <= 0 and end < 4 * chunk_bytes:
+                        carry = bytes(memoryview(buf)[:end])  # no line end yet: read more
                         continue
                     if cut <= 0:
-                        cut = len(data)  # a pathological file without line ends
-                    data, carry = data[:cut], data[cut:]
-                if data:
+                        cut = end  # a pathological file without line ends
+                    data, carry = memoryview(buf)[:cut], bytes(memoryview(buf)[cut:end])
+                if len(data):
                     results.append(ex.submit(work, data) if ex is not None else work(data))
-                while len(results) > 2 or (results and (not block or ex is None)):
+                while len(results) > 2 or (results and (not got or ex is None)):
                     collect(results.pop(0))
-                if not block:
+                if not got:
                     break
             while results:
                 collect(results.pop(0))
@@ -1040,6 +1071,25 @@ def _resolve_dates(tod: np.ndarray, date: np.ndarray, first_day: int | None):
     return days
 
 
+_ISO_DATE = re.compile(r"\d{4}-\d{2}-\d{2}")
+
+
+def _first_day(date) -> int:
+    """Days since 1970 of ``--date`` (a plain ISO date without pandas; other spellings as pandas reads them)."""
+    text = str(date)
+    if _ISO_DATE.fullmatch(text) and 1678 <= int(text[:4]) <= 2261:  # within pandas' ns range
+        try:
+            return int(np.datetime64(text, "D").astype(np.int64))
+        except ValueError:
+            pass  # e.g. 2024-02-30: pandas decides (and refuses)
+    import pandas as pd
+
+    try:
+        return int(pd.Timestamp(text).normalize().value // DAY_NS)
+    except (ValueError, TypeError):
+        raise ValueError(f"--date {date!r} is not a date (use YYYY-MM-DD)") from None
+
+
 def read_nmea(
     path: str | os.PathLike,
     *,
@@ -1073,23 +1123,17 @@ def read_nmea(
     Returns
     -------
     ReadResult
-        ``df`` has the raw columns of :mod:`driftproc.io.base`; ``time`` is NaT
+        ``columns`` (and ``df``, built on first use) hold the raw columns of
+        :mod:`driftproc.io.base`; ``time`` is NaT
         where no date could be found (flag ``NO_DATE``).  Epochs with neither
         position nor date information are dropped (e.g. a lone ZDA).
     """
-    import pandas as pd
-
     path = Path(path)
     if checksum not in _CK:
         raise ValueError(f"checksum must be one of {CHECKSUM_MODES}, not {checksum!r}")
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, not {engine!r}")
-    first_day = None
-    if date is not None:
-        try:
-            first_day = int(pd.Timestamp(str(date)).normalize().value // DAY_NS)
-        except (ValueError, TypeError):
-            raise ValueError(f"--date {date!r} is not a date (use YYYY-MM-DD)") from None
+    first_day = None if date is None else _first_day(date)
     try:
         ep, counts, nbytes, sha256 = _read_epochs(path, _CK[checksum], int(chunk_bytes), engine, progress)
     except FileNotFoundError:
@@ -1105,8 +1149,7 @@ def read_nmea(
     keep = has_pos | (ep["q"] == 0) | (ep["stat"] == 0)
     days, ep = days[keep], {k: v[keep] for k, v in ep.items()}
     n = len(days)
-    time_ns = np.where(days >= 0, days * DAY_NS + ep["tod"], np.iinfo(np.int64).min)
-    time = pd.to_datetime(time_ns, unit="ns", utc=True)  # int64 min -> NaT
+    time_ns = np.where(days >= 0, days * DAY_NS + ep["tod"], NAT)  # int64 min is NaT
 
     flag = np.zeros(n, np.uint32)
     q = ep["q"].astype(np.int8)
@@ -1121,9 +1164,9 @@ def read_nmea(
     flag |= np.where(ep["gsa"] == 2, np.uint32(Flag.FIX_2D), 0).astype(np.uint32)
     flag |= np.where(ep["gsa"] == 1, np.uint32(Flag.NO_FIX), 0).astype(np.uint32)
 
-    df = make_raw(
+    cols = raw_columns(
         n,
-        time=time,
+        time_ns=time_ns,
         lat=ep["lat"],
         lon=ep["lon"],
         alt=ep["alt"],
@@ -1138,7 +1181,7 @@ def read_nmea(
     bad = {name: int(counts[i]) for i, name in enumerate(BAD_NAMES) if counts[i]}
     n_ok, n_other, n_comment = int(counts[5]), int(counts[6]), int(counts[7])
     res = ReadResult(
-        df=df,
+        columns=cols,
         path=str(path),
         format="nmea",
         n_records=n_ok + n_other + int(sum(bad.values())),

@@ -39,7 +39,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-import pandas as pd
+
+from driftproc.stages.window import median
 
 __all__ = ["SpikeParams", "spike_mask", "running_median_time"]
 
@@ -67,7 +68,7 @@ def _grid(t: np.ndarray, x: np.ndarray):
     either side.  None when the record is too sparse for a grid (more than
     four slots per fix).
     """
-    dt = float(np.median(np.diff(t)))
+    dt = float(median(np.diff(t)))
     if not dt > 0:
         return None
     slot = np.rint((t - t[0]) / dt).astype(np.int64)
@@ -99,6 +100,8 @@ def running_median_time(t_s: np.ndarray, x: np.ndarray, window_s: float, at=None
         return x[idx].copy()
     g = _grid(t, x)
     if g is None:
+        import pandas as pd  # a record too sparse for a grid only
+
         ix = pd.DatetimeIndex((t * 1e9).astype(np.int64).view("datetime64[ns]"))
         return (pd.Series(x, index=ix).rolling(pd.Timedelta(seconds=float(window_s)), center=True,
                                                min_periods=1, closed="both").median().to_numpy()[idx])
@@ -116,7 +119,7 @@ def _median_near(t: np.ndarray, xs: tuple[np.ndarray, ...], window_s: float, idx
     """
     from driftproc.stages.window import median_at
 
-    dt = float(np.median(np.diff(t)))
+    dt = float(median(np.diff(t)))
     slot = np.rint((t - t[0]) / dt).astype(np.int64)
     n_slots = int(slot[-1]) + 1
     k = max(int(round(window_s / dt)), 1) | 1
