@@ -1,12 +1,13 @@
 """The columns a run's figures draw, as plain numpy arrays: drawn without pandas.
 
 ``driftproc run`` draws its figures in a forked worker (:mod:`driftproc._figworker`) that
-imports matplotlib while the run computes.  Sent the velocity table as a DataFrame, the worker
-must import pandas (0.35-0.5 s) just to unpickle it, and on a small input that import is the
-run's critical path.  :func:`figure_data` takes from the tables the few columns the two figures
-read, as numpy arrays (views of the table's columns where their dtype allows: no copies), and
-the figure functions accept the result as they accept a DataFrame.  A DataFrame given to them is
-converted at the door by the same function, so both inputs draw the same pixels.
+imports matplotlib while the run computes.  Sent the velocity table as a DataFrame, a worker
+forked before the run imported pandas must import it (0.35-0.5 s of one core) just to unpickle
+the table, and on a small input that import is on the run's critical path.
+:func:`figure_data` takes from the tables the few columns the two figures read, as numpy arrays
+(views of the table's columns where their dtype allows: no copies), and the figure functions
+accept the result as they accept a DataFrame.  A DataFrame given to them is converted at the
+door by the same function, so both inputs draw the same pixels.
 
 This module imports numpy only; pandas only in :func:`figure_data` when it is given a DataFrame
 (whose caller has imported pandas already).
@@ -104,6 +105,15 @@ def figure_data(velocity: Any, surfing: Any = None, spikes: Any = None) -> Figur
     ------
     ValueError
         A ``spikes`` mask whose length is not the table's.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> df = pd.DataFrame({"drifter": ["D02", "D02", "D01"], "speed": [0.1, 0.2, 0.3],
+    ...                    "time": pd.to_datetime([0, 1, 2], unit="s", utc=True)})
+    >>> d = figure_data(df)
+    >>> d.names, d.codes.tolist(), d["time"].tolist(), sorted(d.columns)
+    (('D02', 'D01'), [0, 0, 1], [0, 1000000000, 2000000000], ['speed', 'time'])
     """
     if isinstance(velocity, FigureData):
         data = velocity
