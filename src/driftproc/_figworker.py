@@ -57,10 +57,8 @@ def worker_wanted(input_bytes: int) -> bool:
 def _warm() -> None:
     """Import matplotlib's Agg pyplot and load the default font (what a first figure pays).
 
-    pandas too: the figures' tables arrive pickled, and unpickling them would import it.
+    Not pandas: the figures arrive as numpy columns (:func:`driftproc.plots.data.figure_data`).
     """
-    import pandas  # noqa: F401
-
     from driftproc.plots._mpl import pyplot
 
     plt = pyplot()

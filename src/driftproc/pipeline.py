@@ -359,19 +359,21 @@ def run_deployment(
     paths = [str(i) for i in inputs]
     out = Path(outdir)
     step = on_step or (lambda name: None)
-    try:
-        tables, source = resolve_config(config, config_source)
-    except ConfigError as e:
-        raise RunFailed(str(e), "config", None if isinstance(config, dict) or config is None else str(config)) from None
-    names = output_names(figure, keep_stages)
-    created = not out.exists()
-    try:
-        marker, overwrite = _prepare_outdir(out, names, overwrite)
-    except DriftprocError as e:
-        raise RunFailed(str(e), "outputs", str(out)) from None
-
+    # the worker starts before the config is read: reading it imports the stages (and pandas),
+    # which the worker does not need
     worker = _start_figure_worker(paths) if figure and figure_worker else None
     try:
+        try:
+            tables, source = resolve_config(config, config_source)
+        except ConfigError as e:
+            where = None if isinstance(config, dict) or config is None else str(config)
+            raise RunFailed(str(e), "config", where) from None
+        names = output_names(figure, keep_stages)
+        created = not out.exists()
+        try:
+            marker, overwrite = _prepare_outdir(out, names, overwrite)
+        except DriftprocError as e:
+            raise RunFailed(str(e), "outputs", str(out)) from None
         return _run(paths, out, tables, source, names, created, marker, overwrite, figure, local_frame,
                     keep_stages, keep_frames, step, worker)
     finally:
@@ -561,16 +563,19 @@ def _summary(inputs, out: Path, res, ing_sum: dict, reports: dict, velocity, met
 
 def _figure_jobs(out: Path, velocity, marks, summary: dict, inputs, local_frame: bool, meta) -> list:
     """The run's figures as ``(file name, draw function, args, kwargs)``."""
+    from driftproc.plots.data import figure_data
     from driftproc.plots.timeseries import save_timeseries_figure
     from driftproc.plots.trajectory import save_trajectory_figure
 
     title = f"{len(summary['drifters'])} drifter(s), {Path(str(inputs[0])).name}"
     windows = [(w["drifter"], w["start"], w["end"]) for w in summary.get("windows") or []] or None
     common = {"local": local_frame, "title": title}
+    # the columns drawn, as numpy arrays: the figure worker draws them without importing pandas
+    data = figure_data(velocity, surfing=marks)
     return [
-        ("trajectory.png", save_trajectory_figure, (velocity, out / "trajectory.png"),
-         {**common, "surfing": marks, "frame": meta.frame, "crs_epsg": meta.crs_epsg}),
-        ("timeseries.png", save_timeseries_figure, (velocity, out / "timeseries.png"), {**common, "windows": windows}),
+        ("trajectory.png", save_trajectory_figure, (data, out / "trajectory.png"),
+         {**common, "frame": meta.frame, "crs_epsg": meta.crs_epsg}),
+        ("timeseries.png", save_timeseries_figure, (data, out / "timeseries.png"), {**common, "windows": windows}),
     ]
 
 
