@@ -450,6 +450,7 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
         # What the summary and figures need is taken from each table as it passes; the tables
         # themselves are kept only with keep_frames (each is 100-180 MB at 1e6 epochs).
         ing_sum = ingest_summary(res.track)
+        spikes = _spike_fixes(res.track) if figure else None  # marked on the trajectory figure
         frames = {"ingest": res.track} if keep_frames else {}
         reports: dict[str, dict] = {}
         df, meta = res.track, res.meta
@@ -493,7 +494,7 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
         except DriftprocError as e:
             raise RunFailed(str(e), "summary", str(out / "summary.txt")) from None
         if figure:
-            jobs = _figure_jobs(out, frames["velocity"], marks, summary, paths, local_frame, meta)
+            jobs = _figure_jobs(out, frames["velocity"], marks, spikes, summary, paths, local_frame, meta)
             sent = worker is not None and worker.submit(jobs)
             if not sent:
                 _draw(jobs, {})
@@ -561,7 +562,19 @@ def _summary(inputs, out: Path, res, ing_sum: dict, reports: dict, velocity, met
     }
 
 
-def _figure_jobs(out: Path, velocity, marks, summary: dict, inputs, local_frame: bool, meta) -> list:
+def _spike_fixes(track):
+    """The ingest table's rows flagged SPIKE (rejected before the grid, so absent from velocity)."""
+    import numpy as np
+
+    from driftproc.schema import Flag
+
+    if not len(track) or "flag" not in track.columns:
+        return None
+    rows = (track["flag"].to_numpy(np.uint32) & np.uint32(Flag.SPIKE)) != 0
+    return track.loc[rows] if rows.any() else None
+
+
+def _figure_jobs(out: Path, velocity, marks, spikes, summary: dict, inputs, local_frame: bool, meta) -> list:
     """The run's figures as ``(file name, draw function, args, kwargs)``."""
     from driftproc.plots.data import figure_data
     from driftproc.plots.timeseries import save_timeseries_figure
@@ -571,7 +584,7 @@ def _figure_jobs(out: Path, velocity, marks, summary: dict, inputs, local_frame:
     windows = [(w["drifter"], w["start"], w["end"]) for w in summary.get("windows") or []] or None
     common = {"local": local_frame, "title": title}
     # the columns drawn, as numpy arrays: the figure worker draws them without importing pandas
-    data = figure_data(velocity, surfing=marks)
+    data = figure_data(velocity, surfing=marks, spikes=spikes)
     return [
         ("trajectory.png", save_trajectory_figure, (data, out / "trajectory.png"),
          {**common, "frame": meta.frame, "crs_epsg": meta.crs_epsg}),

@@ -353,9 +353,13 @@ def plot_trajectories(
             handles.append(Line2D([], [], ls="", marker="x", color="tab:red", ms=5, mew=1.2,
                                   label="surfing (rejected)"))
     if spike_xy is not None and len(spike_xy[0]):
-        ax.plot(*spike_xy, "+", ls="", color="k", ms=7, mew=1.2, zorder=4)
+        # a spike can lie kilometres off: the view fits the tracks, and the legend says when some lie beyond
+        # (add_artist: drawn and clipped to the axes, not counted in the data limits)
+        ax.add_artist(Line2D(*spike_xy, ls="", marker="+", color="k", ms=7, mew=1.2, zorder=4))
+        beyond = _beyond_view(spike_xy, X[ok], Y[ok])
         handles.append(Line2D([], [], ls="", marker="+", color="k", ms=7, mew=1.2,
-                              label=f"rejected spike ({len(spike_xy[0])})"))
+                              label=f"rejected spike ({len(spike_xy[0])}"
+                                    + ("; the far ones off the view)" if beyond else ")")))
     if arrows_every_s and "u" in data and "v" in data and n:
         t_ns = data["time"]
         t = (t_ns - t_ns[0]) / 1e9
@@ -387,6 +391,22 @@ def plot_trajectories(
         ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=len(handles),
                   fontsize=8, frameon=False)
     return fig
+
+
+def _beyond_view(xy, X, Y, pad: float = 0.05) -> int:
+    """How many points of ``xy`` lie outside the tracks' extent padded by ``pad`` of its span.
+
+    >>> _beyond_view((np.array([0.5, 5.0]), np.array([0.5, 0.5])), np.array([0.0, 1.0]), np.array([0.0, 1.0]))
+    1
+    """
+    fin = np.isfinite(X) & np.isfinite(Y)
+    if not fin.any():
+        return 0
+    x0, x1, y0, y1 = X[fin].min(), X[fin].max(), Y[fin].min(), Y[fin].max()
+    px, py = pad * max(x1 - x0, 1.0), pad * max(y1 - y0, 1.0)
+    x, y = np.asarray(xy[0], float), np.asarray(xy[1], float)
+    inside = (x >= x0 - px) & (x <= x1 + px) & (y >= y0 - py) & (y <= y1 + py)
+    return int(np.count_nonzero(np.isfinite(x) & np.isfinite(y) & ~inside))
 
 
 def save_trajectory_figure(df: pd.DataFrame | FigureData, path, **kwargs):
