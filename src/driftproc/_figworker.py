@@ -70,6 +70,13 @@ def _warm() -> None:
 
 def _serve(conn) -> None:  # pragma: no cover - runs in the child (tests check its effects)
     try:
+        _serve_jobs(conn)
+    except KeyboardInterrupt:  # Ctrl-C reaches the whole process group: the parent reports it
+        pass
+
+
+def _serve_jobs(conn) -> None:  # pragma: no cover - runs in the child
+    try:
         _warm()
     except Exception as e:  # noqa: BLE001 - reported to the parent, which draws in-process
         conn.send(("warm-failed", repr(e)))
@@ -103,6 +110,11 @@ class FigureWorker:
     def __init__(self, timeout_s: float = 600.0):
         import multiprocessing
 
+        for stream in (sys.stdout, sys.stderr):  # else text buffered now would be written twice
+            try:
+                stream.flush()
+            except (AttributeError, OSError, ValueError):
+                pass
         ctx = multiprocessing.get_context("fork")
         self._conn, child = ctx.Pipe()
         self._proc = ctx.Process(target=_serve, args=(child,), daemon=True, name="driftproc-figures")
