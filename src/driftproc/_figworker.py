@@ -57,10 +57,8 @@ def worker_wanted(input_bytes: int) -> bool:
 def _warm() -> None:
     """Import matplotlib's Agg pyplot and load the default font (what a first figure pays).
 
-    pandas too: the figures' tables arrive pickled, and unpickling them would import it.
+    Not pandas: the figures arrive as numpy columns (:func:`driftproc.plots.data.figure_data`).
     """
-    import pandas  # noqa: F401
-
     from driftproc.plots._mpl import pyplot
 
     plt = pyplot()
@@ -71,6 +69,13 @@ def _warm() -> None:
 
 
 def _serve(conn) -> None:  # pragma: no cover - runs in the child (tests check its effects)
+    try:
+        _serve_jobs(conn)
+    except KeyboardInterrupt:  # Ctrl-C reaches the whole process group: the parent reports it
+        pass
+
+
+def _serve_jobs(conn) -> None:  # pragma: no cover - runs in the child
     try:
         _warm()
     except Exception as e:  # noqa: BLE001 - reported to the parent, which draws in-process
@@ -105,6 +110,11 @@ class FigureWorker:
     def __init__(self, timeout_s: float = 600.0):
         import multiprocessing
 
+        for stream in (sys.stdout, sys.stderr):  # else text buffered now would be written twice
+            try:
+                stream.flush()
+            except (AttributeError, OSError, ValueError):
+                pass
         ctx = multiprocessing.get_context("fork")
         self._conn, child = ctx.Pipe()
         self._proc = ctx.Process(target=_serve, args=(child,), daemon=True, name="driftproc-figures")
