@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.metadata
+import os
 import subprocess
 import sys
 
@@ -26,13 +27,15 @@ def _extension_modules() -> list[str]:
 
 
 @pytest.mark.parametrize("skip", [True, False])
-def test_numba_extensions_load_only_when_not_skipped(skip):
+def test_numba_extensions_load_only_when_not_skipped(skip, tmp_path):
     pytest.importorskip("numba")
     mods = _extension_modules()
     if not mods:
         pytest.skip("no third-party numba extension installed (e.g. awkward, with clouddrift)")
+    # the JIT path (no ahead-of-time kernels: an empty kernel folder), where numba is imported
+    env = {**os.environ, "DRIFTPROC_KERNEL_DIR": str(tmp_path)}
     r = subprocess.run([sys.executable, "-c", CHILD.format(skip=skip, mods=mods)], capture_output=True,
-                       text=True, timeout=300)
+                       text=True, timeout=300, env=env)
     assert r.returncode == 0, r.stderr
     loaded = eval(r.stdout.strip().splitlines()[-1])
     assert loaded == ([] if skip else mods)
