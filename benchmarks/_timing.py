@@ -21,7 +21,7 @@ class Sample:
     cpu_s: float
     maxrss_mb: float
     #: peak of the summed RSS of the process and its children (a run's figure worker), sampled
-    #: every 10 ms with psutil; NaN without psutil
+    #: every 50 ms with psutil; NaN without psutil
     tree_rss_mb: float = float("nan")
 
 
@@ -86,7 +86,7 @@ def _tree_sampler(pid: int):
             except psutil.Error:
                 break
             peak[0] = max(peak[0], total / 2**20)
-            done.wait(0.01)
+            done.wait(0.05)  # every 10 ms slowed the 1,000-fix run it measured (1.17 s against 1.11 s)
 
     t = threading.Thread(target=loop, daemon=True)
     t.start()

@@ -164,7 +164,7 @@ def memory_scan(sizes: list[int], tmp: Path) -> None:
     """Peak RSS of `driftproc run` (figure, default outputs) against the number of epochs.
 
     The fit uses the peak of the process and its children together (a small run's figure worker),
-    sampled every 10 ms: shared copy-on-write pages count twice, so it errs high.
+    sampled every 50 ms: shared copy-on-write pages count twice, so it errs high.
     """
     import numpy as np
 
