@@ -8,7 +8,7 @@ CONFIG ?= configs/default.toml
 # Batch: every folder under DEPLOYMENTS is one deployment; outputs go to $(OUT)/batch/<name>/
 DEPLOYMENTS ?= sample_data/deployments
 
-EXTRAS ?= test,bench,lint,eco
+EXTRAS ?= test,bench,lint,eco,aot
 # the versions the test suite last passed with (refresh: make lock)
 CONSTRAINTS ?= constraints.txt
 # make test: every test, the corruption matrix on every 8th real log (make test-full: all 128)
