@@ -10,10 +10,12 @@ import pytest
 
 from driftproc._memory import release_free_memory
 
-# In a fresh interpreter (a test process's heap is already fragmented its own way): a 16 MB
-# array freed raises glibc's mmap threshold to 16 MB (its dynamic threshold), so the 4 MB arrays
-# after it come from the heap, between 1 MB survivors; freeing them leaves the pages resident
-# (measured: 326 MB before and after the free, 87 MB after the release) until they are released.
+# In a fresh interpreter, with glibc told (mallopt) to serve blocks below 16 MB from the heap and
+# never to trim it by itself: what a long run's heap ends up like (glibc raises its mmap threshold
+# after the first large free, and its automatic trim only ever cuts the heap's top). The freed 4 MB
+# arrays then stay resident until they are released (measured: 326 MB before and after the free,
+# 87 MB after the release). Without the mallopt calls glibc's own choices made this test
+# layout-dependent (2 failures in 8 suite runs).
 SCENARIO = """
 import numpy as np
 from driftproc._memory import release_free_memory
@@ -23,8 +25,11 @@ def rss():
         if line.startswith("VmRSS"):
             return int(line.split()[1]) / 1024
 
-x = np.ones(2 << 20)
-del x
+import ctypes
+libc = ctypes.CDLL("libc.so.6")
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
+assert libc.mallopt(M_MMAP_THRESHOLD, 16 << 20) == 1
+assert libc.mallopt(M_TRIM_THRESHOLD, 1 << 30) == 1
 keep, big = [], []
 for _ in range(60):
     big.append(np.ones(1 << 19))
