@@ -12,7 +12,7 @@ __all__ = ["build_kernels"]
               help="Folder of the built module (default: $DRIFTPROC_KERNEL_DIR, else ~/.cache/driftproc).")
 @click.option("--force", is_flag=True, help="Build again even when a matching module exists.")
 def build_kernels(output_dir, force):
-    """Compile the NMEA and filter kernels into one extension module (numba.pycc, ~20-60 s).
+    """Compile the NMEA and filter kernels into one extension module (numba.pycc; 10-20 s here).
 
     Large inputs then run them without importing numba (~1 s less per process).  The module is
     named by a hash of the kernels' sources and the numba, numpy and Python versions: after an
