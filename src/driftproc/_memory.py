@@ -16,7 +16,6 @@ Elsewhere than glibc (macOS, Windows, musl) this is a no-op.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 import functools
 import sys
 
@@ -28,8 +27,9 @@ def _malloc_trim():
     if not sys.platform.startswith("linux"):
         return None
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        trim = libc.malloc_trim
+        # the process's own symbols (libc is linked in); ctypes.util.find_library would run
+        # `ldconfig -p` in a subprocess, 33 ms per run
+        trim = ctypes.CDLL(None).malloc_trim
     except (OSError, AttributeError):  # not glibc
         return None
     trim.argtypes = [ctypes.c_size_t]
