@@ -383,13 +383,12 @@ def run_deployment(
 
 def _start_figure_worker(paths: list[str]):
     from driftproc._figworker import FigureWorker, worker_wanted
+    from driftproc.stages.ingest import expand_inputs
 
-    size = 0
-    for p in map(Path, paths):
-        try:
-            size += sum(f.stat().st_size for f in p.iterdir() if f.is_file()) if p.is_dir() else p.stat().st_size
-        except OSError:
-            continue  # the ingest names what cannot be read
+    try:  # the logs the ingest will read (a folder's notes and outputs do not count)
+        size = sum(p.stat().st_size for p in expand_inputs(paths))
+    except (DriftprocError, OSError):
+        return None  # the ingest names what cannot be read
     if not worker_wanted(size):
         return None
     try:
