@@ -81,6 +81,7 @@ import numpy as np
 import pandas as pd
 
 from driftproc.errors import SchemaError
+from driftproc.stages._assemble import assemble
 from driftproc.stages.frame import velocity_to_local
 from driftproc.stages.gaps import segment_bounds, validate_track
 
@@ -180,6 +181,60 @@ def five_point_difference(x, dt_s: float):
     u[2:-2] = (-x[4:] + 8.0 * x[3:-1] - 8.0 * x[1:-3] + x[:-4]) / (12.0 * dt_s)
     a[2:-2] = (-x[4:] + 16.0 * x[3:-1] - 30.0 * x[2:-2] + 16.0 * x[1:-3] - x[:-4]) / (12.0 * dt_s**2)
     return u, a
+
+
+def _centred_segments(columns, t_s, starts, stops):
+    """:func:`centred_difference` of every segment ``[starts[q], stops[q])`` at once.
+
+    Each output sample gets the same arithmetic as in a per-segment call (the formulas are
+    elementwise over the whole table), then every sample that is not strictly inside a
+    segment is set to NaN: one pass over the table instead of one call per segment.
+
+    Parameters
+    ----------
+    columns : sequence of ndarray, shape (n,)
+        Positions, m (float).
+    t_s : ndarray, shape (n,)
+        Times, s.
+    starts, stops : ndarray of int
+        Row ranges of the segments (sorted, disjoint).
+
+    Returns
+    -------
+    u, a : list of ndarray
+        Velocity (m/s) and acceleration (m/s^2) per column.
+
+    Raises
+    ------
+    ValueError
+        Times not strictly increasing inside a segment.
+    """
+    n = t_s.size
+    marks = np.zeros(n + 1, np.int64)
+    np.add.at(marks, starts, 1)
+    np.add.at(marks, stops, -1)
+    in_seg = np.cumsum(marks[:n]) > 0
+    head = np.zeros(n, bool)
+    head[starts] = True
+    inside = in_seg[:-1] & in_seg[1:] & ~head[1:]  # step i (rows i, i + 1) inside one segment
+    if np.any(inside & (np.diff(t_s) <= 0)):
+        raise ValueError("t_s must be strictly increasing")
+    outside = np.ones(n, bool)  # rows without a centred difference
+    outside[1:-1] = ~(inside[:-1] & inside[1:])
+    us, accs = [], []
+    with np.errstate(all="ignore"):  # rows outside segments (NaN, gaps) are overwritten below
+        hm = t_s[1:-1] - t_s[:-2]
+        hp = t_s[2:] - t_s[1:-1]
+        for x in columns:
+            u = np.empty(n)
+            a = np.empty(n)
+            u[1:-1] = (x[2:] - x[:-2]) / (hp + hm)
+            a[1:-1] = 2.0 * ((x[2:] - x[1:-1]) / hp - (x[1:-1] - x[:-2]) / hm) / (hp + hm)
+            u[outside] = np.nan
+            a[outside] = np.nan
+            us.append(u)
+            accs.append(a)
+    return us, accs
 
 
 def doppler_east_north(sog_m_s=None, cog_deg=None, vel_e_m_s=None, vel_n_m_s=None):
@@ -402,20 +457,37 @@ def doppler_fields(df: pd.DataFrame) -> dict:
         ``samples`` the rows with a Doppler velocity; ``rate_hz`` one over the
         median interval between them (None with fewer than 2).
     """
-    out: dict = {}
     if len(df) == 0:
-        return out
-    cols = {k: df[k].to_numpy(dtype=float) if k in df.columns else None
-            for k in ("sog", "cog", "vel_e", "vel_n")}
+        return {}
+    t_ns = pd.DatetimeIndex(pd.to_datetime(df["time"], utc=True)).as_unit("ns").asi8
+    codes, names = pd.factorize(df["drifter"])
+    return _doppler_fields(df, codes, list(names), t_ns)
+
+
+def _doppler_fields(df: pd.DataFrame, codes, names: list, t_ns, block_starts=None) -> dict:
+    """:func:`doppler_fields` given each row's drifter code (0 .. k-1, ``names[code]``) and time (ns).
+
+    ``block_starts``: the first row of each drifter when the table holds the drifters in
+    contiguous blocks, in code order (as :func:`driftproc.stages.gaps.validate_track`
+    guarantees); the per-drifter counts and medians then come from the blocks (sums over
+    row ranges, a median per block) instead of ``bincount`` and a pandas group-by.
+    """
+    out: dict = {}
+    k = len(names)
+    if block_starts is None:
+        def count(w):
+            return np.bincount(codes, weights=w, minlength=k)
+    else:
+        def count(w):
+            return np.add.reduceat(w.view(np.uint8), block_starts, dtype=np.int64)
+    cols = {c: df[c].to_numpy(dtype=float) if c in df.columns else None
+            for c in ("sog", "cog", "vel_e", "vel_n")}
     have_uv = np.zeros(len(df), bool)
     have_sc = np.zeros(len(df), bool)
     if cols["vel_e"] is not None and cols["vel_n"] is not None:
         have_uv = np.isfinite(cols["vel_e"]) & np.isfinite(cols["vel_n"])
     if cols["sog"] is not None and cols["cog"] is not None:
         have_sc = np.isfinite(cols["sog"]) & np.isfinite(cols["cog"])
-    t_ns = pd.DatetimeIndex(pd.to_datetime(df["time"], utc=True)).as_unit("ns").asi8
-    codes, names = pd.factorize(df["drifter"])
-    k = len(names)
     # A pair that is exactly zero at every sample of a drifter is a logger's placeholder, not a
     # measurement (a receiver's Doppler speed of a drifter in water is never 0.000 for a whole
     # deployment; static-hold receivers report 0 only when stationary): treat it as absent.
@@ -427,27 +499,41 @@ def doppler_fields(df: pd.DataFrame) -> dict:
     if sog is not None:
         pairs.append(("sog/cog", have_sc, np.nan_to_num(sog)))
     for name, have, speed in pairs:
-        nonzero = np.bincount(codes, weights=have & (speed != 0), minlength=k)
-        finite = np.bincount(codes, weights=have, minlength=k)
+        nonzero = count(have & (speed != 0))
+        finite = count(have)
         only_zero = (finite > 0) & (nonzero == 0)
-        have &= ~only_zero[codes]
+        if only_zero.any():
+            have &= ~only_zero[codes]
         placeholder[name] = only_zero
-    n_uv = np.bincount(codes, weights=have_uv, minlength=k)
-    n_sc = np.bincount(codes, weights=have_sc, minlength=k)
+    n_uv = count(have_uv)
+    n_sc = count(have_sc)
     any_ = have_uv | have_sc
-    n_any = np.bincount(codes, weights=any_, minlength=k)
+    n_any = count(any_)
     # median interval between consecutive Doppler samples of the same drifter
     c_any, t_any = codes[any_], t_ns[any_]
     same = c_any[1:] == c_any[:-1]
-    d = pd.Series(np.diff(t_any)[same])
-    d = d[d > 0]
-    med = d.groupby(c_any[1:][same][d.index.to_numpy()]).median() if len(d) else pd.Series(dtype=float)
+    d = np.diff(t_any)[same]
+    g = c_any[1:][same]
+    pos = d > 0
+    d, g = d[pos], g[pos]
+    med: dict = {}
+    if block_starts is None:
+        if d.size:
+            med = pd.Series(d).groupby(g).median().to_dict()
+    else:  # g is sorted: one block of intervals per drifter
+        edges = np.searchsorted(g, np.arange(k + 1))
+        for i in range(k):
+            di = d[edges[i]:edges[i + 1]]
+            if di.size == 0:
+                continue
+            lo, hi = di.min(), di.max()  # a regular log: every interval the same
+            med[i] = float(lo) if lo == hi else float(np.median(di.astype(np.float64)))
     for i, name in enumerate(names):
         fields = [f for f, cnt in (("vel_e/vel_n", n_uv[i]), ("sog/cog", n_sc[i])) if cnt > 0]
         out[str(name)] = {
             "fields": fields,
             "samples": int(n_any[i]),
-            "rate_hz": float(1e9 / med[i]) if i in med.index else None,
+            "rate_hz": float(1e9 / med[i]) if i in med else None,
         }
         zeros = [f for f, z in placeholder.items() if z[i]]
         if zeros:
@@ -542,9 +628,15 @@ def velocity(
     if "segment" not in df.columns:
         raise SchemaError("velocity input has no 'segment' column; run `driftproc gaps` first")
     seg = df["segment"].to_numpy(dtype=np.int64)
-    _, t_ns = validate_track(df, use=seg >= 0, what="velocity input")
+    codes, t_ns = validate_track(df, use=seg >= 0, what="velocity input")
     starts, stops = segment_bounds(df, what="velocity input")
-    fields = doppler_fields(df.loc[seg >= 0]) if source != "positions" else doppler_fields(df)
+    if source != "positions":
+        fields = doppler_fields(df.loc[seg >= 0])
+    elif len(df):  # validated: the drifters are contiguous blocks, codes in order of appearance
+        first = np.flatnonzero(np.concatenate(([True], codes[1:] != codes[:-1])))
+        fields = _doppler_fields(df, codes, df["drifter"].iloc[first].tolist(), t_ns, block_starts=first)
+    else:
+        fields = {}
     if source != "positions":
         missing = [d for d, r in fields.items() if not r["fields"]]
         if missing:
@@ -552,10 +644,16 @@ def velocity(
                 f"velocity --source {source}: drifter {missing[0]} has no receiver "
                 "velocity (no finite sog/cog or vel_e/vel_n); use --source positions"
             )
-    p = df[["easting", "northing"]].to_numpy(dtype=float)
-    uv = np.full(p.shape, np.nan)
-    acc = np.full(p.shape, np.nan)
     t0 = t_ns[0] if t_ns.size else 0
+    if scheme == "centred":  # all segments at once
+        u_cols, a_cols = _centred_segments([df[c].to_numpy(dtype=float) for c in ("easting", "northing")],
+                                           (t_ns - t0) / _NS, starts, stops)
+    if scheme != "centred":
+        p = df[["easting", "northing"]].to_numpy(dtype=float)
+        uv = np.full(p.shape, np.nan)
+        acc = np.full(p.shape, np.nan)
+    elif source != "positions":
+        uv, acc = np.column_stack(u_cols), np.column_stack(a_cols)
     if source != "positions":
         fields_in = [df[c].to_numpy(dtype=float) if c in df.columns else None
                      for c in ("sog", "cog", "vel_e", "vel_n")]
@@ -564,11 +662,10 @@ def velocity(
             ud[df["interpolated"].to_numpy(dtype=bool)] = np.nan
         filled = np.zeros(len(df), bool)
         qc_tot = {"missing": 0, "too_fast": 0, "stale": 0, "spikes": 0, "segments_without_doppler": 0}
-    for a, b in zip(starts, stops):  # per segment; vectorised inside
+    segments = zip(starts, stops) if scheme != "centred" or source != "positions" else ()
+    for a, b in segments:  # per segment; vectorised inside
         t = (t_ns[a:b] - t0) / _NS
-        if scheme == "centred":
-            uv[a:b], acc[a:b] = centred_difference(p[a:b], t)
-        else:
+        if scheme != "centred":
             if b - a > 1:
                 d = np.diff(t)
                 dt = float(np.median(d))
@@ -605,17 +702,16 @@ def velocity(
                                           order=crossover_order)
         uv[a:b] = seg_ud
         acc[a:b] = centred_difference(seg_ud, t)[0]
-    out = df.copy(deep=False)  # new columns replace, never write into, the input's arrays
-    out["u"] = uv[:, 0]
-    out["v"] = uv[:, 1]
-    out["ax"] = acc[:, 0]
-    out["ay"] = acc[:, 1]
-    out["speed"] = np.hypot(uv[:, 0], uv[:, 1])
+    if scheme != "centred" or source != "positions":  # per-segment results, one array per axis
+        u_cols = [np.ascontiguousarray(uv[:, j]) for j in range(2)]
+        a_cols = [np.ascontiguousarray(acc[:, j]) for j in range(2)]
+    u, v = u_cols
+    new = {"u": u, "v": v, "ax": a_cols[0], "ay": a_cols[1], "speed": np.hypot(u, v)}
     if source != "positions":
-        out["doppler_filled"] = filled
+        new["doppler_filled"] = filled
     if shore_normal_deg is not None:
-        out["u_cross"], out["u_long"] = velocity_to_local(uv[:, 0], uv[:, 1],
-                                                          shore_normal_deg=shore_normal_deg)
+        new["u_cross"], new["u_long"] = velocity_to_local(u, v, shore_normal_deg=shore_normal_deg)
+    ok = np.isfinite(u)
     if velocity_error_std_m_s is not None:
         try:
             se = float(velocity_error_std_m_s["easting"])
@@ -625,16 +721,15 @@ def velocity(
                 "velocity_error_std_m_s must be a dict with numeric 'easting' and 'northing' "
                 f"(m/s), got {velocity_error_std_m_s!r}"
             ) from None
-        ok = np.isfinite(uv[:, 0])
-        out["u_err"] = np.where(ok, se, np.nan)
-        out["v_err"] = np.where(ok, sn, np.nan)
-    ok = np.isfinite(uv[:, 0])
+        new["u_err"] = np.where(ok, se, np.nan)
+        new["v_err"] = np.where(ok, sn, np.nan)
+    out = assemble(df, new)  # new columns replace, never write into, the input's arrays
     report = {
         "source": source,
         "scheme": scheme,
         "samples_with_velocity": int(ok.sum()),
-        "mean_speed_m_s": float(np.nanmean(out["speed"])) if ok.any() else None,
-        "max_speed_m_s": float(np.nanmax(out["speed"])) if ok.any() else None,
+        "mean_speed_m_s": float(np.nanmean(new["speed"])) if ok.any() else None,
+        "max_speed_m_s": float(np.nanmax(new["speed"])) if ok.any() else None,
         "doppler_fields": fields,
     }
     if source != "positions":
