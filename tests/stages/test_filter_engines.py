@@ -8,10 +8,11 @@ import pytest
 import driftproc.stages.filter as F
 
 
+@pytest.mark.parametrize("ncols", [1, 3, 4, 6])  # four columns at a time (_pass4) and the rest
 @pytest.mark.parametrize("detrend", [True, False])
-def test_plain_python_and_compiled_filter_agree(detrend):
+def test_plain_python_and_compiled_filter_agree(detrend, ncols):
     rng = np.random.default_rng(3)
-    x = rng.standard_normal((700, 3)).cumsum(axis=0) * 0.7 + 380000.0
+    x = rng.standard_normal((700, ncols)).cumsum(axis=0) * 0.7 + 380000.0
     starts = np.array([0, 40, 41, 300], np.int64)  # a 1-sample segment, a long one, a short one
     stops = np.array([39, 41, 290, 700], np.int64)
     key = (0.05, 1.0, 5)
@@ -19,6 +20,10 @@ def test_plain_python_and_compiled_filter_agree(detrend):
     plain = F._filtfilt_segments(*args)
     compiled = F._K.compiled()["_filtfilt_segments"](*args)
     assert plain.tobytes() == compiled.tobytes()
+    # the columns are filtered together, each exactly as on its own
+    for j in range(ncols):
+        alone = F._K.compiled()["_filtfilt_segments"](np.ascontiguousarray(x[:, j : j + 1]), *args[1:])
+        assert alone[:, 0].tobytes() == compiled[:, j].tobytes()
 
 
 def test_settling_is_the_same_by_both_engines(monkeypatch):

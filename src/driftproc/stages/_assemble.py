@@ -48,9 +48,10 @@ def assemble(df: pd.DataFrame, new: dict, *, last=(), keep=None) -> pd.DataFrame
     df : DataFrame
         The input table (column labels unique); not modified.
     new : dict
-        Label -> 1-D array of ``len(df)`` values.  A label ``df`` has keeps its place, others
-        are appended in the dict's order.  The arrays become the table's own (not copied):
-        pass fresh arrays the caller does not write to afterwards.
+        Label -> 1-D array of ``len(df)`` values (or a Series on ``df``'s index).  A label
+        ``df`` has keeps its place, others are appended in the dict's order.  Contiguous
+        arrays become the table's own (not copied): pass fresh arrays the caller does not
+        write to afterwards; strided views (a column of a 2-D array) are copied once.
     last : sequence of labels
         Columns moved to the end, in this order.
     keep : ndarray of bool, optional
@@ -76,7 +77,7 @@ def assemble(df: pd.DataFrame, new: dict, *, last=(), keep=None) -> pd.DataFrame
         items[c] = items.pop(c)
     if keep is None:
         index = df.index
-        values = list(items.values())
+        values = [np.ascontiguousarray(v) if isinstance(v, np.ndarray) else v for v in items.values()]
     else:
         ranges = kept_ranges(np.asarray(keep, dtype=bool))
         index = pd.RangeIndex(int((ranges[:, 1] - ranges[:, 0]).sum()))

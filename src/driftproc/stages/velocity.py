@@ -217,19 +217,25 @@ def _centred_segments(columns, t_s, starts, stops):
     head = np.zeros(n, bool)
     head[starts] = True
     inside = in_seg[:-1] & in_seg[1:] & ~head[1:]  # step i (rows i, i + 1) inside one segment
-    if np.any(inside & (np.diff(t_s) <= 0)):
+    dt = np.diff(t_s)
+    if np.any(inside & (dt <= 0)):
         raise ValueError("t_s must be strictly increasing")
     outside = np.ones(n, bool)  # rows without a centred difference
     outside[1:-1] = ~(inside[:-1] & inside[1:])
     us, accs = [], []
+    # the steps t[k] - t[k-1] and x[k] - x[k-1] are the differences centred_difference takes
+    # (h_- = dt[:-1], h_+ = dt[1:], and h_+ + h_- is a sum of the same two numbers)
+    hm, hp = dt[:-1], dt[1:]
     with np.errstate(all="ignore"):  # rows outside segments (NaN, gaps) are overwritten below
-        hm = t_s[1:-1] - t_s[:-2]
-        hp = t_s[2:] - t_s[1:-1]
+        h = hp + hm
         for x in columns:
+            dx = np.diff(x)
             u = np.empty(n)
             a = np.empty(n)
-            u[1:-1] = (x[2:] - x[:-2]) / (hp + hm)
-            a[1:-1] = 2.0 * ((x[2:] - x[1:-1]) / hp - (x[1:-1] - x[:-2]) / hm) / (hp + hm)
+            np.divide(np.subtract(x[2:], x[:-2], out=u[1:-1]), h, out=u[1:-1])
+            ai = a[1:-1]
+            np.subtract(np.divide(dx[1:], hp, out=ai), np.divide(dx[:-1], hm, out=dx[:-1]), out=ai)
+            np.divide(np.multiply(2.0, ai, out=ai), h, out=ai)
             u[outside] = np.nan
             a[outside] = np.nan
             us.append(u)
@@ -444,6 +450,24 @@ def complementary_fusion(u_positions, u_doppler, *, fs_hz: float, crossover_hz: 
     return ud + out.reshape(d.shape)
 
 
+def _median_int(d: np.ndarray) -> float:
+    """Median of a non-empty integer array, as ``np.median`` (and pandas) give it in float64.
+
+    A log's intervals are nearly all its logging interval: when both middle ranks of the
+    sorted array hold the value found at the middle position, that value is the median (two
+    counts instead of a partial sort); otherwise ``np.median``.
+
+    >>> _median_int(np.array([1, 1, 5, 1])), _median_int(np.array([1, 2, 3, 4]))
+    (1.0, 2.5)
+    """
+    c = d[d.size // 2]
+    below = np.count_nonzero(d < c)
+    upto = np.count_nonzero(d <= c)
+    if below <= (d.size - 1) // 2 and d.size // 2 < upto:
+        return float(c)
+    return float(np.median(d.astype(np.float64)))
+
+
 def doppler_fields(df: pd.DataFrame) -> dict:
     """Which receiver velocity fields a table carries, per drifter, and at what rate.
 
@@ -526,8 +550,7 @@ def _doppler_fields(df: pd.DataFrame, codes, names: list, t_ns, block_starts=Non
             di = d[edges[i]:edges[i + 1]]
             if di.size == 0:
                 continue
-            lo, hi = di.min(), di.max()  # a regular log: every interval the same
-            med[i] = float(lo) if lo == hi else float(np.median(di.astype(np.float64)))
+            med[i] = _median_int(di)
     for i, name in enumerate(names):
         fields = [f for f, cnt in (("vel_e/vel_n", n_uv[i]), ("sog/cog", n_sc[i])) if cnt > 0]
         out[str(name)] = {
