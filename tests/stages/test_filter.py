@@ -158,3 +158,31 @@ def test_jittered_time_stamps_on_the_grid_are_accepted_and_off_grid_refused():
     np.testing.assert_allclose(_segment_fs(t_ns, "filter input", "D1"), 4.0, rtol=1e-3)
     with pytest.raises(SchemaError, match="regular"):
         _segment_fs(np.delete(t_ns, 200), "filter input", "D1")
+
+
+def test_sampling_rates_of_all_segments_equal_the_check_of_each():
+    """_sampling_rates (one computation per constant step) gives what _segment_fs gives each segment."""
+    from driftproc.stages.filter import _sampling_rates, _segment_fs
+
+    rng = np.random.default_rng(21)
+    parts, t = [], 1.7e18
+    for step_ns in (1_000_000_000, 250_000_000, 200_000_000, 100_000_000, 2_000_000_000, 333_333_333):
+        for n in (1, 2, 3, 17, 250):
+            parts.append(t + np.arange(n, dtype=np.int64) * step_ns)
+            t = parts[-1][-1] + 10**11
+    jitter = t + np.rint((np.arange(300) * 0.25 + rng.uniform(-0.06, 0.06, 300)) * 1e9).astype(np.int64)
+    parts.append(jitter)  # 4 Hz time stamps jittered about their slots: accepted by the fit
+    t_ns = np.concatenate(parts).astype(np.int64)
+    stops = np.cumsum([p.size for p in parts])
+    starts = stops - [p.size for p in parts]
+    fs = _sampling_rates(t_ns, starts, stops, 0.05, 5, lambda a: f"row {a}")
+    for q, (a, b) in enumerate(zip(starts, stops)):
+        want = _segment_fs(t_ns[a:b], "filter input", "x") if b - a >= 2 else np.nan
+        assert np.float64(fs[q]).tobytes() == np.float64(want).tobytes()
+    # the first segment in order that fails raises, as checking each segment in turn does
+    bad = t_ns.copy()
+    bad[stops[-2] + 3 : stops[-1]] += 10**9  # off the grid
+    with pytest.raises(SchemaError, match="row"):
+        _sampling_rates(bad, starts, stops, 0.05, 5, lambda a: f"row {a}")
+    with pytest.raises(ValueError, match="Nyquist"):  # 0.5 Hz sampling: at most 0.25 Hz
+        _sampling_rates(bad, starts, stops, 0.3, 5, lambda a: f"row {a}")

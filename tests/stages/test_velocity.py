@@ -198,3 +198,55 @@ def test_fused_keeps_the_positions_mean_and_the_doppler_waves():
     np.testing.assert_allclose(uf[300:-300], up[300:-300], atol=2e-3)
     with pytest.raises(ValueError, match="finite"):
         complementary_fusion(up, np.r_[np.nan, ud[1:]], fs_hz=1.0)
+
+
+def test_all_segments_at_once_equal_one_call_per_segment():
+    """_centred_segments gives each segment's centred_difference, bit for bit, NaN elsewhere."""
+    from driftproc.stages.velocity import _centred_segments
+
+    rng = np.random.default_rng(11)
+    n = 400
+    t = np.cumsum(rng.choice([0.2, 0.25, 1.0, 3.0], size=n))
+    x = [rng.standard_normal(n).cumsum(), rng.standard_normal(n).cumsum() * 3.0]
+    x[0][[5, 6, 200]] = np.nan  # rows outside every segment may hold anything
+    starts = np.array([0, 7, 9, 10, 150, 201, 399])  # 1-, 2- and 3-sample segments among them
+    stops = np.array([5, 9, 10, 13, 200, 399, 400])
+    us, accs = _centred_segments(x, t, starts, stops)
+    want_u = [np.full(n, np.nan), np.full(n, np.nan)]
+    want_a = [np.full(n, np.nan), np.full(n, np.nan)]
+    for a, b in zip(starts, stops):
+        for j in range(2):
+            want_u[j][a:b], want_a[j][a:b] = centred_difference(x[j][a:b], t[a:b])
+    for j in range(2):
+        assert us[j].tobytes() == want_u[j].tobytes()
+        assert accs[j].tobytes() == want_a[j].tobytes()
+    with pytest.raises(ValueError, match="strictly increasing"):
+        _centred_segments(x, np.r_[t[:170], t[169], t[171:]], starts, stops)
+    # a repeated time outside every segment is not an error
+    _centred_segments(x, np.r_[t[:20], t[19], t[21:]], starts, stops)
+
+
+def test_doppler_fields_from_drifter_blocks_equal_the_general_count():
+    """The stage's block path (validated contiguous drifters) and doppler_fields agree."""
+    from driftproc.stages.velocity import _doppler_fields, doppler_fields
+
+    rng = np.random.default_rng(12)
+    for _ in range(60):
+        parts = []
+        for i in range(int(rng.integers(1, 4))):
+            n = int(rng.integers(0, 40))
+            steps = rng.choice([1, 1, 2, 0, -1] if rng.random() < 0.3 else [1, 1, 2], size=n)
+            d = {"drifter": f"D{i}", "time": pd.to_datetime((1.7e9 + np.cumsum(steps)) * 1e9, utc=True)}
+            if rng.random() < 0.7:  # sog/cog, sometimes an all-zero placeholder
+                sog = rng.choice([0.0, 0.5, np.nan], size=n) if rng.random() < 0.7 else np.zeros(n)
+                d["sog"], d["cog"] = sog.astype(np.float32), rng.choice([10.0, np.nan], size=n).astype(np.float32)
+            if rng.random() < 0.5:
+                d["vel_e"], d["vel_n"] = rng.choice([0.0, 0.3, np.nan], size=n), rng.choice([0.0, np.inf], size=n)
+            parts.append(pd.DataFrame(d))
+        df = pd.concat(parts, ignore_index=True)
+        if len(df) == 0:
+            continue
+        codes, names = pd.factorize(df["drifter"])
+        first = np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]])
+        t_ns = pd.DatetimeIndex(df["time"]).as_unit("ns").asi8
+        assert _doppler_fields(df, codes, list(names), t_ns, block_starts=first) == doppler_fields(df)

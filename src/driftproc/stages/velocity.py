@@ -518,12 +518,14 @@ def _doppler_fields(df: pd.DataFrame, codes, names: list, t_ns, block_starts=Non
     placeholder = {}
     ve, vn, sog = cols["vel_e"], cols["vel_n"], cols["sog"]
     pairs = []
+    # (only rows with both values finite count: there a speed is 0 exactly when sog is, and
+    # hypot(vel_e, vel_n) exactly when both components are)
     if ve is not None and vn is not None:
-        pairs.append(("vel_e/vel_n", have_uv, np.hypot(np.nan_to_num(ve), np.nan_to_num(vn))))
+        pairs.append(("vel_e/vel_n", have_uv, (ve != 0) | (vn != 0)))
     if sog is not None:
-        pairs.append(("sog/cog", have_sc, np.nan_to_num(sog)))
-    for name, have, speed in pairs:
-        nonzero = count(have & (speed != 0))
+        pairs.append(("sog/cog", have_sc, sog != 0))
+    for name, have, moving in pairs:
+        nonzero = count(have & moving)
         finite = count(have)
         only_zero = (finite > 0) & (nonzero == 0)
         if only_zero.any():
@@ -533,24 +535,25 @@ def _doppler_fields(df: pd.DataFrame, codes, names: list, t_ns, block_starts=Non
     n_sc = count(have_sc)
     any_ = have_uv | have_sc
     n_any = count(any_)
-    # median interval between consecutive Doppler samples of the same drifter
-    c_any, t_any = codes[any_], t_ns[any_]
-    same = c_any[1:] == c_any[:-1]
-    d = np.diff(t_any)[same]
-    g = c_any[1:][same]
-    pos = d > 0
-    d, g = d[pos], g[pos]
+    # median positive interval between consecutive Doppler samples of the same drifter
     med: dict = {}
     if block_starts is None:
-        if d.size:
-            med = pd.Series(d).groupby(g).median().to_dict()
-    else:  # g is sorted: one block of intervals per drifter
-        edges = np.searchsorted(g, np.arange(k + 1))
+        c_any, t_any = codes[any_], t_ns[any_]
+        same = c_any[1:] == c_any[:-1]
+        d = np.diff(t_any)[same]
+        pos = d > 0
+        if pos.any():
+            med = pd.Series(d[pos]).groupby(c_any[1:][same][pos]).median().to_dict()
+    else:  # drifter i's Doppler rows are rows[edges[i]:edges[i + 1]], its intervals d[edges[i]:edges[i + 1] - 1]
+        rows = np.flatnonzero(any_)
+        d = np.diff(t_ns[rows])
+        edges = np.searchsorted(rows, np.append(block_starts, len(df)))
         for i in range(k):
-            di = d[edges[i]:edges[i + 1]]
-            if di.size == 0:
-                continue
-            med[i] = _median_int(di)
+            di = d[edges[i]:max(edges[i + 1] - 1, edges[i])]
+            if not np.all(di > 0):
+                di = di[di > 0]
+            if di.size:
+                med[i] = _median_int(di)
     for i, name in enumerate(names):
         fields = [f for f, cnt in (("vel_e/vel_n", n_uv[i]), ("sog/cog", n_sc[i])) if cnt > 0]
         out[str(name)] = {
