@@ -643,10 +643,10 @@ def lowpass(
         vals = _filtfilt(vals, starts[sel], stops[sel], _sos(*key), _zi(*key), L, True)
     # edge: within the settling length of either end of a kept segment (+1/-1 marks, summed)
     a, b = starts[kept], stops[kept]
-    marks = np.zeros(n + 1, np.int64)
+    marks = np.zeros(n + 1, np.int8)  # at most 2 intervals overlap at a row (short segments)
     for at, sign in ((a, 1), (np.minimum(a + settle, b), -1), (np.maximum(b - settle, a), 1), (b, -1)):
         np.add.at(marks, at, sign)
-    edge = np.cumsum(marks[:n]) > 0
+    edge = np.cumsum(marks[:n], dtype=np.int8) > 0
     if dropped:
         log.warning(
             "filter: dropped %d segment(s) shorter than %g s (%d samples)", dropped, min_length_s, dropped_samples

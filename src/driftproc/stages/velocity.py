@@ -210,10 +210,10 @@ def _centred_segments(columns, t_s, starts, stops):
         Times not strictly increasing inside a segment.
     """
     n = t_s.size
-    marks = np.zeros(n + 1, np.int64)
+    marks = np.zeros(n + 1, np.int8)  # +1 at a segment's first row, -1 after its last
     np.add.at(marks, starts, 1)
     np.add.at(marks, stops, -1)
-    in_seg = np.cumsum(marks[:n]) > 0
+    in_seg = np.cumsum(marks[:n], dtype=np.int8) > 0
     head = np.zeros(n, bool)
     head[starts] = True
     inside = in_seg[:-1] & in_seg[1:] & ~head[1:]  # step i (rows i, i + 1) inside one segment
@@ -223,19 +223,21 @@ def _centred_segments(columns, t_s, starts, stops):
     outside = np.ones(n, bool)  # rows without a centred difference
     outside[1:-1] = ~(inside[:-1] & inside[1:])
     us, accs = [], []
-    # the steps t[k] - t[k-1] and x[k] - x[k-1] are the differences centred_difference takes
-    # (h_- = dt[:-1], h_+ = dt[1:], and h_+ + h_- is a sum of the same two numbers)
+    # the steps t[k] - t[k-1] are the differences centred_difference takes (h_- = dt[:-1],
+    # h_+ = dt[1:], and h_+ + h_- is a sum of the same two numbers); the results are computed
+    # in place (out=), with one scratch array for both columns
     hm, hp = dt[:-1], dt[1:]
     with np.errstate(all="ignore"):  # rows outside segments (NaN, gaps) are overwritten below
         h = hp + hm
+        back = np.empty(max(n - 2, 0))
         for x in columns:
-            dx = np.diff(x)
             u = np.empty(n)
             a = np.empty(n)
             np.divide(np.subtract(x[2:], x[:-2], out=u[1:-1]), h, out=u[1:-1])
             ai = a[1:-1]
-            np.subtract(np.divide(dx[1:], hp, out=ai), np.divide(dx[:-1], hm, out=dx[:-1]), out=ai)
-            np.divide(np.multiply(2.0, ai, out=ai), h, out=ai)
+            np.divide(np.subtract(x[2:], x[1:-1], out=ai), hp, out=ai)
+            np.divide(np.subtract(x[1:-1], x[:-2], out=back), hm, out=back)
+            np.divide(np.multiply(2.0, np.subtract(ai, back, out=ai), out=ai), h, out=ai)
             u[outside] = np.nan
             a[outside] = np.nan
             us.append(u)
