@@ -125,7 +125,6 @@ def resolve_config(config: dict | str | os.PathLike | None, source: str | None =
         or a bad ingest setting.
     """
     from driftproc.config import check_keys, load_config, rename_deprecated_keys
-    from driftproc.stages.chain import stage_parameters
     from driftproc.stages.ingest import IngestConfig
 
     if config is None or isinstance(config, dict):
@@ -139,7 +138,10 @@ def resolve_config(config: dict | str | os.PathLike | None, source: str | None =
             raise ConfigError(f"{src}: [{name}] must be a table")
         out[name] = rename_deprecated_keys(dict(t), name, source=src)
     for name in processing_stages():
-        check_keys(out[name], stage_parameters(name), name, source=src)
+        if out[name]:  # an empty table has no key to check (the check imports the stage, and pandas)
+            from driftproc.stages.chain import stage_parameters
+
+            check_keys(out[name], stage_parameters(name), name, source=src)
     out["ingest"] = IngestConfig.from_dict(out["ingest"], source=src)
     return out, src
 
@@ -362,6 +364,9 @@ def run_deployment(
     # the worker starts before the config is read: reading it imports the stages (and pandas),
     # which the worker does not need
     worker = _start_figure_worker(paths) if figure and figure_worker else None
+    # pandas and the stages (0.4-0.5 s of imports) load on a second core while the logs are read
+    # (the ingest does not use them); the first stage waits for them if they are not loaded yet
+    importer = _import_in_background(_STAGE_MODULES)
     try:
         try:
             tables, source = resolve_config(config, config_source)
@@ -379,6 +384,40 @@ def run_deployment(
     finally:
         if worker is not None:
             worker.close()
+        if importer is not None:
+            importer.join()
+
+
+#: what the processing stages import (their modules first import pandas)
+_STAGE_MODULES = ("pandas", "driftproc.stages.chain",
+                  *(s.function.split(":")[0] for s in STAGES if s.requires is not None), "pyarrow.parquet")
+
+
+def _import_in_background(modules):
+    """Import ``modules`` on a daemon thread (None when they are loaded already).
+
+    An import holds only its module's lock, and the interpreter's import machinery is
+    thread safe: a main-thread import of the same module waits for this one to finish and
+    gets the module.  An error here is left for the main thread's own import to raise.
+    """
+    import importlib
+    import sys
+    import threading
+
+    todo = [m for m in modules if m not in sys.modules]
+    if not todo:
+        return None
+
+    def _load():
+        for m in todo:
+            try:
+                importlib.import_module(m)
+            except Exception:  # noqa: BLE001 - the main thread's import names it
+                return
+
+    t = threading.Thread(target=_load, name="driftproc-import", daemon=True)
+    t.start()
+    return t
 
 
 def _start_figure_worker(paths: list[str]):
@@ -402,7 +441,6 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
          keep_frames, step, worker) -> RunResult:
     from driftproc._memory import release_free_memory
     from driftproc.io.stagefile import atomic_write, sha256_file, write_stage
-    from driftproc.stages.chain import apply_stage
 
     # ingest first: nothing but the marker is written before the logs proved usable
     ingest = stage_spec("ingest")
@@ -426,6 +464,8 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
     stage_text = {"ingest": ingest.format_report(res)}
     log.info("%s", stage_text["ingest"])
     step("ingest")
+
+    from driftproc.stages.chain import apply_stage  # imports pandas (loaded meanwhile by `importer`)
 
     written: list[Path] = []
     # Stage files are written by one background thread while the next stage computes (pyarrow

@@ -81,3 +81,17 @@ def test_times_of_any_unit_and_zone_become_utc_ns():
     cols = frame_to_columns(df)
     want = np.datetime64("2021-01-01T08:00:01", "ns")
     assert cols["a"][0] == want and cols["b"][0] == want and cols["c"][0] == want
+
+
+@pytest.mark.parametrize("codes", [
+    Codes.constant(3, "D01"),
+    Codes(np.array([1, 0, 1, 2], np.int32), ["b", "a", "c"]),
+    Codes(np.zeros(0, np.int32), []),
+    Codes(np.array([0, 0], np.int64), [5]),  # a name that is not a str yet
+])
+def test_codes_arrow_is_the_str_array_of_its_values(codes):
+    want = pd.array(codes.values(), dtype="str")
+    got = pd.array(codes.arrow(), dtype="str")
+    assert got.dtype == want.dtype and type(got) is type(want)
+    assert got._pa_array.equals(want._pa_array)  # same arrow type and values
+    assert list(got) == [str(x) for x in codes.values()]
