@@ -473,9 +473,11 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="driftproc-write")
     pending: list[tuple[str, Path, Future]] = []
 
-    def _write(df_, path_, meta_, ins):
+    def _write(df_, path_, meta_, ins, last=False):
         write_stage(df_, path_, meta=meta_, overwrite=overwrite, inputs=ins)
-        return {"path": str(path_), "sha256": sha256_file(path_)}
+        # the next stage's history names this file by its hash; the last file has no reader
+        # (hashing 60 MB at 1e6 epochs: 0.13 s)
+        return None if last else {"path": str(path_), "sha256": sha256_file(path_)}
 
     def _wait(name: str, path: Path, fut: Future):
         try:
@@ -521,7 +523,8 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
             log.info("%s", stage_text[name])
             if keep_stages or name == processing_stages()[-1]:
                 p = out / spec.file
-                pending.append((name, p, pool.submit(_write, df, p, meta, [])))
+                last = name == processing_stages()[-1]
+                pending.append((name, p, pool.submit(_write, df, p, meta, [], last)))
             release_free_memory()  # the previous stage's table is gone: give its pages back
             step(name)
         summary = _summary(paths, out, res, ing_sum, reports, frames["velocity"], meta, keep_stages)
