@@ -13,8 +13,9 @@ import threading
 
 import pytest
 
+from driftproc._background import import_in_background
 from driftproc.errors import ConfigError
-from driftproc.pipeline import _STAGE_MODULES, _import_in_background, resolve_config
+from driftproc.pipeline import _STAGE_MODULES, resolve_config
 
 
 def _python(code: str) -> str:
@@ -43,19 +44,19 @@ def test_the_stage_modules_are_what_the_stages_import():
 
 
 def test_background_import_loads_the_modules_in_a_fresh_process():
-    code = ("import sys\nfrom driftproc.pipeline import _STAGE_MODULES, _import_in_background\n"
-            "t = _import_in_background(_STAGE_MODULES)\nt.join()\n"
+    code = ("import sys\nfrom driftproc._background import import_in_background\n"
+            "from driftproc.pipeline import _STAGE_MODULES\nt = import_in_background(_STAGE_MODULES)\nt.join()\n"
             "print(all(m in sys.modules for m in _STAGE_MODULES))")
     assert _python(code).strip() == "True"
 
 
 def test_background_import_of_loaded_modules_starts_no_thread():
-    assert _import_in_background(["json", "threading"]) is None
+    assert import_in_background(["json", "threading"]) is None
 
 
 def test_a_failing_background_import_is_left_to_the_main_thread():
     before = threading.active_count()
-    t = _import_in_background(["driftproc_no_such_module_xyz"])
+    t = import_in_background(["driftproc_no_such_module_xyz"])
     assert isinstance(t, threading.Thread)
     t.join(5)
     assert not t.is_alive() and threading.active_count() == before

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from driftproc._background import import_in_background
 from driftproc.errors import ConfigError, DriftprocError, RunFailed
 from driftproc.stages.registry import STAGES, processing_stages
 from driftproc.stages.registry import stage as stage_spec
@@ -366,7 +367,7 @@ def run_deployment(
     worker = _start_figure_worker(paths) if figure and figure_worker else None
     # pandas and the stages (0.4-0.5 s of imports) load on a second core while the logs are read
     # (the ingest does not use them); the first stage waits for them if they are not loaded yet
-    importer = _import_in_background(_STAGE_MODULES)
+    importer = import_in_background(_STAGE_MODULES)
     try:
         try:
             tables, source = resolve_config(config, config_source)
@@ -391,33 +392,6 @@ def run_deployment(
 #: what the processing stages import (their modules first import pandas)
 _STAGE_MODULES = ("pandas", "driftproc.stages.chain",
                   *(s.function.split(":")[0] for s in STAGES if s.requires is not None), "pyarrow.parquet")
-
-
-def _import_in_background(modules):
-    """Import ``modules`` on a daemon thread (None when they are loaded already).
-
-    An import holds only its module's lock, and the interpreter's import machinery is
-    thread safe: a main-thread import of the same module waits for this one to finish and
-    gets the module.  An error here is left for the main thread's own import to raise.
-    """
-    import importlib
-    import sys
-    import threading
-
-    todo = [m for m in modules if m not in sys.modules]
-    if not todo:
-        return None
-
-    def _load():
-        for m in todo:
-            try:
-                importlib.import_module(m)
-            except Exception:  # noqa: BLE001 - the main thread's import names it
-                return
-
-    t = threading.Thread(target=_load, name="driftproc-import", daemon=True)
-    t.start()
-    return t
 
 
 def _start_figure_worker(paths: list[str]):

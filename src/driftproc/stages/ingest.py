@@ -44,6 +44,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from driftproc import geo
+from driftproc._background import import_in_background
 from driftproc.errors import ConfigError, DriftprocError, InputError, ParseError
 from driftproc.io.base import NAT, Codes, ReadResult, columns_to_frame, concat_columns, frame_to_columns, take_columns
 from driftproc.io.stagefile import StageMeta, provenance_record
@@ -810,6 +811,16 @@ def ingest(
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     cfg = config if isinstance(config, IngestConfig) else IngestConfig.from_dict(config)
+    # the projection's pyproj (0.1 s of imports) loads on a second core while the logs are read
+    importer = import_in_background(["pyproj"])
+    try:
+        return _ingest(paths, cfg, fmt, date, strict)
+    finally:
+        if importer is not None:
+            importer.join()
+
+
+def _ingest(paths, cfg: IngestConfig, fmt, date, strict: bool) -> IngestResult:
     if fmt is not None or date is not None:
         cfg = IngestConfig(**{**asdict(cfg), **({"format": fmt} if fmt else {}),
                               **({"date": date} if date else {})})
