@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from driftproc._background import import_in_background
 from driftproc.errors import ConfigError, DriftprocError, RunFailed
 from driftproc.stages.registry import STAGES, processing_stages
 from driftproc.stages.registry import stage as stage_spec
@@ -125,7 +126,6 @@ def resolve_config(config: dict | str | os.PathLike | None, source: str | None =
         or a bad ingest setting.
     """
     from driftproc.config import check_keys, load_config, rename_deprecated_keys
-    from driftproc.stages.chain import stage_parameters
     from driftproc.stages.ingest import IngestConfig
 
     if config is None or isinstance(config, dict):
@@ -139,7 +139,10 @@ def resolve_config(config: dict | str | os.PathLike | None, source: str | None =
             raise ConfigError(f"{src}: [{name}] must be a table")
         out[name] = rename_deprecated_keys(dict(t), name, source=src)
     for name in processing_stages():
-        check_keys(out[name], stage_parameters(name), name, source=src)
+        if out[name]:  # an empty table has no key to check (the check imports the stage, and pandas)
+            from driftproc.stages.chain import stage_parameters
+
+            check_keys(out[name], stage_parameters(name), name, source=src)
     out["ingest"] = IngestConfig.from_dict(out["ingest"], source=src)
     return out, src
 
@@ -147,19 +150,35 @@ def resolve_config(config: dict | str | os.PathLike | None, source: str | None =
 # ----------------------------------------------------------------------------- summary
 def _by_drifter(df) -> dict:
     """Drifter name -> row positions of ``df`` (one factorize and one stable sort, no per-drifter scan)."""
-    import numpy as np
     import pandas as pd
 
     if len(df) == 0:
         return {}
     codes, names = pd.factorize(df["drifter"].astype(str), sort=True)
-    order = np.argsort(codes, kind="stable")
+    return _rows_by_code(codes, [str(n) for n in names])
+
+
+def _rows_by_code(codes, names: list) -> dict:
+    """Name -> row positions, ``codes`` indexing ``names`` (sorted names: sorted keys)."""
+    import numpy as np
+
+    codes = np.asarray(codes)
+    # a table grouped by drifter in name order (every stage's output) needs no sort
+    order = (np.arange(codes.size) if codes.size < 2 or bool((codes[1:] >= codes[:-1]).all())
+             else np.argsort(codes, kind="stable"))
     bounds = np.searchsorted(codes[order], np.arange(len(names) + 1))
-    return {str(n): order[bounds[i]:bounds[i + 1]] for i, n in enumerate(names)}
+    return {n: order[bounds[i]:bounds[i + 1]] for i, n in enumerate(names)}
 
 
 def ingest_summary(track) -> dict:
-    """Per drifter of an ingest table: fixes, rejected, first and last time (what the run summary keeps)."""
+    """Per drifter of an ingest table: fixes, rejected, first and last time (what the run summary keeps).
+
+    ``track`` is the table as a DataFrame or as the numpy columns of
+    :attr:`~driftproc.stages.ingest.IngestResult.columns` (the same result, without pandas'
+    factorize and per-drifter Series: 0.04 -> 0.005 s at 1e6 epochs).
+    """
+    if isinstance(track, dict):
+        return _ingest_summary_columns(track)
     out = {}
     times = track["time"]
     rejected = track["rejected"].to_numpy(dtype=bool) if "rejected" in track.columns else None
@@ -170,6 +189,40 @@ def ingest_summary(track) -> dict:
             "rejected": int(rejected[rows].sum()) if rejected is not None else 0,
             "start": t.min().isoformat() if len(t) else None,
             "end": t.max().isoformat() if len(t) else None,
+        }
+    return out
+
+
+def _ingest_summary_columns(cols: dict) -> dict:
+    import numpy as np
+
+    from driftproc.io.base import NAT, Codes
+    from driftproc.stages.ingest import _iso
+
+    dr = cols["drifter"]
+    if not isinstance(dr, Codes):
+        from driftproc.io.base import columns_to_frame
+
+        return ingest_summary(columns_to_frame(cols))
+    if not len(dr):
+        return {}
+    used = dr.used()
+    names = sorted(str(dr.names[k]) for k in used.tolist())
+    # codes renumbered in sorted-name order (names that str() merges share a code)
+    rank = np.zeros(len(dr.names), np.int64)
+    pos = {n: i for i, n in enumerate(names)}
+    rank[used] = [pos[str(dr.names[k])] for k in used.tolist()]
+    t_all = np.asarray(cols["time"]).view(np.int64)
+    rejected = np.asarray(cols["rejected"], bool) if "rejected" in cols else None
+    out = {}
+    for d, rows in _rows_by_code(rank[dr.codes], names).items():
+        t = t_all[rows]
+        t = t[t != NAT]
+        out[d] = {
+            "fixes": int(rows.size),
+            "rejected": int(rejected[rows].sum()) if rejected is not None else 0,
+            "start": _iso(t.min()) if t.size else None,
+            "end": _iso(t.max()) if t.size else None,
         }
     return out
 
@@ -205,7 +258,7 @@ def drifter_summary(ingest_df, gaps_rep: dict, surf_rep: dict, vel_df) -> dict:
             "gaps_filled": g.get("gaps_filled", 0),
             "samples_filled": g.get("filled", 0),
             "long_gaps": g.get("gaps_split", 0),
-            "segments": int(np.unique(seg[seg >= 0]).size),
+            "segments": _distinct(seg[seg >= 0]),
             "surfing_events": s.get("events", 0),
             "surfing_s": s.get("surfing_s", 0.0),
             "samples_with_velocity": int(np.isfinite(sp).sum()),
@@ -218,6 +271,18 @@ def drifter_summary(ingest_df, gaps_rep: dict, surf_rep: dict, vel_df) -> dict:
             rec["mean_v_m_s"] = float(np.mean(v_all[rows][good]))
         out[d] = rec
     return out
+
+
+def _distinct(a) -> int:
+    """Number of distinct values of an integer array (``np.unique(a).size`` without its sort)."""
+    import numpy as np
+
+    if not a.size:
+        return 0
+    lo, hi = int(a.min()), int(a.max())
+    if hi - lo > 4 * a.size + 1024:  # sparse values: sort
+        return int(np.unique(a).size)
+    return int(np.count_nonzero(np.bincount(a - lo)))
 
 
 def format_summary(summary: dict) -> str:
@@ -362,6 +427,9 @@ def run_deployment(
     # the worker starts before the config is read: reading it imports the stages (and pandas),
     # which the worker does not need
     worker = _start_figure_worker(paths) if figure and figure_worker else None
+    # pandas and the stages (0.4-0.5 s of imports) load on a second core while the logs are read
+    # (the ingest does not use them); the first stage waits for them if they are not loaded yet
+    importer = import_in_background(_STAGE_MODULES)
     try:
         try:
             tables, source = resolve_config(config, config_source)
@@ -379,6 +447,13 @@ def run_deployment(
     finally:
         if worker is not None:
             worker.close()
+        if importer is not None:
+            importer.join()
+
+
+#: what the processing stages import (their modules first import pandas)
+_STAGE_MODULES = ("pandas", "driftproc.stages.chain",
+                  *(s.function.split(":")[0] for s in STAGES if s.requires is not None), "pyarrow.parquet")
 
 
 def _start_figure_worker(paths: list[str]):
@@ -402,7 +477,6 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
          keep_frames, step, worker) -> RunResult:
     from driftproc._memory import release_free_memory
     from driftproc.io.stagefile import atomic_write, sha256_file, write_stage
-    from driftproc.stages.chain import apply_stage
 
     # ingest first: nothing but the marker is written before the logs proved usable
     ingest = stage_spec("ingest")
@@ -427,15 +501,19 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
     log.info("%s", stage_text["ingest"])
     step("ingest")
 
+    from driftproc.stages.chain import apply_stage  # imports pandas (loaded meanwhile by `importer`)
+
     written: list[Path] = []
     # Stage files are written by one background thread while the next stage computes (pyarrow
     # releases the GIL); each write is atomic, and leaving the pool waits for pending ones.
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="driftproc-write")
     pending: list[tuple[str, Path, Future]] = []
 
-    def _write(df_, path_, meta_, ins):
+    def _write(df_, path_, meta_, ins, last=False):
         write_stage(df_, path_, meta=meta_, overwrite=overwrite, inputs=ins)
-        return {"path": str(path_), "sha256": sha256_file(path_)}
+        # the next stage's history names this file by its hash; the last file has no reader
+        # (hashing 60 MB at 1e6 epochs: 0.13 s)
+        return None if last else {"path": str(path_), "sha256": sha256_file(path_)}
 
     def _wait(name: str, path: Path, fut: Future):
         try:
@@ -448,7 +526,7 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
     try:
         # What the summary and figures need is taken from each table as it passes; the tables
         # themselves are kept only with keep_frames (each is 100-180 MB at 1e6 epochs).
-        ing_sum = ingest_summary(res.track)
+        ing_sum = ingest_summary(res.columns)
         spikes = _spike_fixes(res.track) if figure else None  # marked on the trajectory figure
         frames = {"ingest": res.track} if keep_frames else {}
         reports: dict[str, dict] = {}
@@ -481,7 +559,8 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
             log.info("%s", stage_text[name])
             if keep_stages or name == processing_stages()[-1]:
                 p = out / spec.file
-                pending.append((name, p, pool.submit(_write, df, p, meta, [])))
+                last = name == processing_stages()[-1]
+                pending.append((name, p, pool.submit(_write, df, p, meta, [], last)))
             release_free_memory()  # the previous stage's table is gone: give its pages back
             step(name)
         summary = _summary(paths, out, res, ing_sum, reports, frames["velocity"], meta, keep_stages)
