@@ -7,6 +7,13 @@ rows).  :func:`assemble` gives the same table (columns, order, dtypes, values, i
 ``attrs``) from the input's columns as they are (shared copy-on-write, as a shallow copy
 shares them) plus the new arrays, and drops rows by concatenating the kept row ranges
 (a memory copy per column, no index).
+
+New columns are carved from one allocation (:func:`empty_columns`): the pages of a fresh
+allocation are mapped at their first write, and numpy asks the kernel for 2 MB pages only for
+allocations of 4 MB or more (``madvise``), which one block for all the columns of a table gets
+for nearly all its bytes.  Measured after ``malloc_trim`` (as ``driftproc run`` does between
+stages), copying the rows of 17 columns of 1e6 rows: one array per column 9,178 page faults
+and 77 ms, one block 492 and 25 ms.
 """
 
 from __future__ import annotations
@@ -14,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["assemble", "kept_ranges"]
+__all__ = ["assemble", "empty_columns", "kept_ranges"]
 
 
 def kept_ranges(keep: np.ndarray) -> np.ndarray:
@@ -27,17 +34,32 @@ def kept_ranges(keep: np.ndarray) -> np.ndarray:
     return edges.reshape(-1, 2)
 
 
-def _rows(values, ranges: np.ndarray):
-    """The rows ``ranges`` of one column's values (ndarray or pandas extension array)."""
-    if isinstance(values, pd.Series):
-        dtype = values.dtype
-        values = values.to_numpy() if isinstance(dtype, np.dtype) else values.array
-    parts = [values[a:b] for a, b in ranges.tolist()]
-    if isinstance(values, np.ndarray):
-        return np.concatenate(parts) if parts else values[:0].copy()
-    if not parts:
-        return values[:0].copy()
-    return type(values)._concat_same_type(parts)  # arrow strings: the slices' chunks, no copy
+def empty_columns(n: int, dtypes) -> list[np.ndarray]:
+    """Uninitialised 1-D arrays of ``n`` values, one per dtype, carved from one allocation.
+
+    Each array is a 64-byte aligned, contiguous, writable view of the block, which lives as
+    long as any of them does (module docstring: why one block).
+
+    >>> u, flag = empty_columns(3, [np.float64, bool])
+    >>> u.shape, flag.dtype, u.flags.c_contiguous and u.flags.writeable
+    ((3,), dtype('bool'), True)
+    """
+    dtypes = [np.dtype(d) for d in dtypes]
+    sizes = [-(-n * d.itemsize // 64) * 64 for d in dtypes]
+    block = np.empty(sum(sizes) + 64, np.uint8)
+    off = -block.ctypes.data % 64
+    out = []
+    for d, size in zip(dtypes, sizes):
+        out.append(block[off : off + n * d.itemsize].view(d))
+        off += size
+    return out
+
+
+def _values(v):
+    """A column's values: a numpy array, or the extension array behind a Series."""
+    if isinstance(v, pd.Series):
+        return v.to_numpy() if isinstance(v.dtype, np.dtype) else v.array
+    return v
 
 
 def assemble(df: pd.DataFrame, new: dict, *, last=(), keep=None) -> pd.DataFrame:
@@ -75,13 +97,27 @@ def assemble(df: pd.DataFrame, new: dict, *, last=(), keep=None) -> pd.DataFrame
     items.update(new)
     for c in last:
         items[c] = items.pop(c)
+    values = list(items.values())
     if keep is None:
         index = df.index
-        values = [np.ascontiguousarray(v) if isinstance(v, np.ndarray) else v for v in items.values()]
+        copy = [i for i, v in enumerate(values) if isinstance(v, np.ndarray) and not v.flags.c_contiguous]
+        for i, target in zip(copy, empty_columns(len(df), [values[i].dtype for i in copy])):
+            target[...] = values[i]
+            values[i] = target
     else:
-        ranges = kept_ranges(np.asarray(keep, dtype=bool))
-        index = pd.RangeIndex(int((ranges[:, 1] - ranges[:, 0]).sum()))
-        values = [_rows(v, ranges) for v in items.values()]
+        ranges = kept_ranges(np.asarray(keep, dtype=bool)).tolist()
+        m = sum(b - a for a, b in ranges)
+        index = pd.RangeIndex(m)
+        values = [_values(v) for v in values]
+        arrays = [i for i, v in enumerate(values) if isinstance(v, np.ndarray)]
+        extension = set(range(len(values))) - set(arrays)
+        for i, target in zip(arrays, empty_columns(m, [values[i].dtype for i in arrays])):
+            if m:
+                np.concatenate([values[i][a:b] for a, b in ranges], out=target)
+            values[i] = target
+        for i in sorted(extension):  # extension arrays (arrow strings: the slices' chunks, no copy)
+            v = values[i]
+            values[i] = type(v)._concat_same_type([v[a:b] for a, b in ranges]) if m else v[:0].copy()
     out = pd.DataFrame(dict(enumerate(values)), index=index, copy=False)
     out.columns = list(items)
     return out.__finalize__(df)

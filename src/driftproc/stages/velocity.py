@@ -81,7 +81,7 @@ import numpy as np
 import pandas as pd
 
 from driftproc.errors import SchemaError
-from driftproc.stages._assemble import assemble
+from driftproc.stages._assemble import assemble, empty_columns
 from driftproc.stages.frame import velocity_to_local
 from driftproc.stages.gaps import segment_bounds, validate_track
 
@@ -183,7 +183,7 @@ def five_point_difference(x, dt_s: float):
     return u, a
 
 
-def _centred_segments(columns, t_s, starts, stops):
+def _centred_segments(columns, t_s, starts, stops, out=None):
     """:func:`centred_difference` of every segment ``[starts[q], stops[q])`` at once.
 
     Each output sample gets the same arithmetic as in a per-segment call (the formulas are
@@ -198,6 +198,8 @@ def _centred_segments(columns, t_s, starts, stops):
         Times, s.
     starts, stops : ndarray of int
         Row ranges of the segments (sorted, disjoint).
+    out : (list, list) of ndarray, optional
+        Arrays of shape (n,) to write u and a of each column into.
 
     Returns
     -------
@@ -222,7 +224,9 @@ def _centred_segments(columns, t_s, starts, stops):
         raise ValueError("t_s must be strictly increasing")
     outside = np.ones(n, bool)  # rows without a centred difference
     outside[1:-1] = ~(inside[:-1] & inside[1:])
-    us, accs = [], []
+    if out is None:
+        cols = empty_columns(n, [np.float64] * (2 * len(columns)))
+        out = cols[: len(columns)], cols[len(columns) :]
     # the steps t[k] - t[k-1] are the differences centred_difference takes (h_- = dt[:-1],
     # h_+ = dt[1:], and h_+ + h_- is a sum of the same two numbers); the results are computed
     # in place (out=), with one scratch array for both columns
@@ -230,9 +234,7 @@ def _centred_segments(columns, t_s, starts, stops):
     with np.errstate(all="ignore"):  # rows outside segments (NaN, gaps) are overwritten below
         h = hp + hm
         back = np.empty(max(n - 2, 0))
-        for x in columns:
-            u = np.empty(n)
-            a = np.empty(n)
+        for x, u, a in zip(columns, *out):
             np.divide(np.subtract(x[2:], x[:-2], out=u[1:-1]), h, out=u[1:-1])
             ai = a[1:-1]
             np.divide(np.subtract(x[2:], x[1:-1], out=ai), hp, out=ai)
@@ -240,9 +242,7 @@ def _centred_segments(columns, t_s, starts, stops):
             np.divide(np.multiply(2.0, np.subtract(ai, back, out=ai), out=ai), h, out=ai)
             u[outside] = np.nan
             a[outside] = np.nan
-            us.append(u)
-            accs.append(a)
-    return us, accs
+    return out
 
 
 def doppler_east_north(sog_m_s=None, cog_deg=None, vel_e_m_s=None, vel_n_m_s=None):
@@ -673,15 +673,17 @@ def velocity(
                 "velocity (no finite sog/cog or vel_e/vel_n); use --source positions"
             )
     t0 = t_ns[0] if t_ns.size else 0
+    # the new columns in one block (u, v, ax, ay, speed)
+    u, v, ax, ay, speed = empty_columns(len(df), [np.float64] * 5)
     if scheme == "centred":  # all segments at once
-        u_cols, a_cols = _centred_segments([df[c].to_numpy(dtype=float) for c in ("easting", "northing")],
-                                           (t_ns - t0) / _NS, starts, stops)
+        _centred_segments([df[c].to_numpy(dtype=float) for c in ("easting", "northing")],
+                          (t_ns - t0) / _NS, starts, stops, out=([u, v], [ax, ay]))
     if scheme != "centred":
         p = df[["easting", "northing"]].to_numpy(dtype=float)
         uv = np.full(p.shape, np.nan)
         acc = np.full(p.shape, np.nan)
     elif source != "positions":
-        uv, acc = np.column_stack(u_cols), np.column_stack(a_cols)
+        uv, acc = np.column_stack([u, v]), np.column_stack([ax, ay])
     if source != "positions":
         fields_in = [df[c].to_numpy(dtype=float) if c in df.columns else None
                      for c in ("sog", "cog", "vel_e", "vel_n")]
@@ -731,10 +733,9 @@ def velocity(
         uv[a:b] = seg_ud
         acc[a:b] = centred_difference(seg_ud, t)[0]
     if scheme != "centred" or source != "positions":  # per-segment results, one array per axis
-        u_cols = [np.ascontiguousarray(uv[:, j]) for j in range(2)]
-        a_cols = [np.ascontiguousarray(acc[:, j]) for j in range(2)]
-    u, v = u_cols
-    new = {"u": u, "v": v, "ax": a_cols[0], "ay": a_cols[1], "speed": np.hypot(u, v)}
+        for dst, src in ((u, uv[:, 0]), (v, uv[:, 1]), (ax, acc[:, 0]), (ay, acc[:, 1])):
+            dst[...] = src
+    new = {"u": u, "v": v, "ax": ax, "ay": ay, "speed": np.hypot(u, v, out=speed)}
     if source != "positions":
         new["doppler_filled"] = filled
     if shore_normal_deg is not None:
