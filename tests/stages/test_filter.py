@@ -89,6 +89,15 @@ def test_short_segments_are_dropped_and_counted(track):
     assert sorted(out["segment"].unique()) == [0, 2]
 
 
+@pytest.mark.parametrize("tol", [0.0, 1.0, -0.5])
+def test_settle_tol_outside_0_1_is_refused_before_the_segments(track, tol):
+    g = _gridded(track, n=400)
+    with pytest.raises(ValueError, match="tol"):
+        lowpass(g, settle_tol=tol)
+    with pytest.raises(ValueError, match="tol"):  # also when every segment would be dropped
+        lowpass(g, settle_tol=tol, min_length_s=1e6)
+
+
 def test_nan_inside_a_segment_and_missing_segment_column(track):
     g = _gridded(track, n=200)
     with pytest.raises(SchemaError, match="segment"):

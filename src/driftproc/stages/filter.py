@@ -587,7 +587,7 @@ def lowpass(
     Raises
     ------
     ValueError
-        Cutoff at or above Nyquist, bad order.
+        Cutoff at or above Nyquist, bad order, ``settle_tol`` outside (0, 1).
     SchemaError
         No ``segment`` column, NaN positions inside a segment, irregular
         sampling inside a segment.
