@@ -536,6 +536,21 @@ def _sampling_rates(t_ns, starts, stops, cutoff_hz, order, where_of) -> np.ndarr
     return fs
 
 
+def _side_by_side(columns, n: int) -> np.ndarray:
+    """The columns as one C-ordered (n, m) array, copied in blocks of rows.
+
+    One strided pass per column streams the whole (n, m) array through the cache m times;
+    a block of rows stays in cache while its m columns are written (1e6 x 4: 6 ms instead
+    of 12-14 ms).
+    """
+    out = np.empty((n, len(columns)))
+    for a in range(0, n, 65536):
+        rows = out[a : a + 65536]
+        for j, c in enumerate(columns):
+            rows[:, j] = c[a : a + 65536]
+    return out
+
+
 def _design_ok(cutoff_hz: float, fs_hz: float, order: int) -> bool:
     try:
         _check_design(cutoff_hz, fs_hz, order)
@@ -629,9 +644,7 @@ def lowpass(
     dropped = int(drop.sum())
     dropped_samples = int(length[drop].sum())
     kept = np.flatnonzero(~drop)
-    vals = np.empty((n, len(pos_cols)))
-    for j, c in enumerate(pos_cols):
-        vals[:, j] = df[c].to_numpy(dtype=float)
+    vals = _side_by_side([df[c].to_numpy(dtype=float) for c in pos_cols], n)
     settle_by_fs: dict[float, int] = {}
     settle = np.zeros(kept.size, np.int64)
     for f in np.unique(fs[kept]).tolist():  # one compiled call for all segments of one sampling rate
