@@ -227,19 +227,19 @@ def _centred_segments(columns, t_s, starts, stops, out=None):
     if out is None:
         cols = empty_columns(n, [np.float64] * (2 * len(columns)))
         out = cols[: len(columns)], cols[len(columns) :]
-    # the steps t[k] - t[k-1] are the differences centred_difference takes (h_- = dt[:-1],
-    # h_+ = dt[1:], and h_+ + h_- is a sum of the same two numbers); the results are computed
-    # in place (out=), with one scratch array for both columns
+    # the steps are the differences centred_difference takes: h_- = dt[:-1], h_+ = dt[1:] (and
+    # h_+ + h_- is a sum of the same two numbers); (x[k+1] - x[k]) / (t[k+1] - t[k]) is its
+    # forward slope at k + 1 and backward slope at k, computed once; in place (out=), with
+    # one scratch array for both columns
     hm, hp = dt[:-1], dt[1:]
     with np.errstate(all="ignore"):  # rows outside segments (NaN, gaps) are overwritten below
         h = hp + hm
-        back = np.empty(max(n - 2, 0))
+        slope = np.empty(max(n - 1, 0))
         for x, u, a in zip(columns, *out):
             np.divide(np.subtract(x[2:], x[:-2], out=u[1:-1]), h, out=u[1:-1])
+            np.divide(np.subtract(x[1:], x[:-1], out=slope), dt, out=slope)
             ai = a[1:-1]
-            np.divide(np.subtract(x[2:], x[1:-1], out=ai), hp, out=ai)
-            np.divide(np.subtract(x[1:-1], x[:-2], out=back), hm, out=back)
-            np.divide(np.multiply(2.0, np.subtract(ai, back, out=ai), out=ai), h, out=ai)
+            np.divide(np.multiply(2.0, np.subtract(slope[1:], slope[:-1], out=ai), out=ai), h, out=ai)
             u[outside] = np.nan
             a[outside] = np.nan
     return out
