@@ -490,6 +490,12 @@ def doppler_fields(df: pd.DataFrame) -> dict:
     return _doppler_fields(df, codes, list(names), t_ns)
 
 
+def _floats(s: pd.Series) -> np.ndarray:
+    """A column's values as a float array: as stored when they are floats, else converted."""
+    v = s.to_numpy()
+    return v if v.dtype.kind == "f" else s.to_numpy(dtype=float)
+
+
 def _doppler_fields(df: pd.DataFrame, codes, names: list, t_ns, block_starts=None) -> dict:
     """:func:`doppler_fields` given each row's drifter code (0 .. k-1, ``names[code]``) and time (ns).
 
@@ -506,8 +512,8 @@ def _doppler_fields(df: pd.DataFrame, codes, names: list, t_ns, block_starts=Non
     else:
         def count(w):
             return np.add.reduceat(w.view(np.uint8), block_starts, dtype=np.int64)
-    cols = {c: df[c].to_numpy(dtype=float) if c in df.columns else None
-            for c in ("sog", "cog", "vel_e", "vel_n")}
+    # only whether each value is finite, and zero, is looked at: float32 columns as they are
+    cols = {c: _floats(df[c]) if c in df.columns else None for c in ("sog", "cog", "vel_e", "vel_n")}
     have_uv = np.zeros(len(df), bool)
     have_sc = np.zeros(len(df), bool)
     if cols["vel_e"] is not None and cols["vel_n"] is not None:
