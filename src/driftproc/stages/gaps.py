@@ -30,6 +30,7 @@ and to walk a table segment by segment (:func:`segment_bounds`).
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -86,19 +87,25 @@ def detect_interval_s(t_s) -> float:
     """
     t = np.asarray(t_s, dtype=float)
     d = np.diff(t)
-    if d.size and d[0] > 0 and np.all(d == d[0]):  # regular series: the common case, no sort
+    # regular series: the common case, no sort (min == max == d[0]: all equal, no NaN)
+    if d.size and d[0] > 0 and d.min() == d[0] and d.max() == d[0]:
         dt = round(float(d[0]), 3)
         if dt > 0:
             return dt
-    d = d[d > 0]
+    positive = d > 0
+    if not positive.all():
+        d = d[positive]
     if d.size == 0:
         raise ValueError("cannot detect a sampling interval from fewer than two distinct times")
-    ms = np.rint(d * 1000.0).astype(np.int64)
-    short = ms[ms < 60_000]  # logging intervals are below a minute: a histogram, no sort
-    if short.size:
-        dt = float(np.argmax(np.bincount(short))) / 1000.0
+    ms = np.multiply(d, 1000.0)
+    np.rint(ms, out=ms)  # whole ms, still float: compared and counted below without a copy
+    is_short = ms < 60_000  # logging intervals are below a minute: a histogram, no sort
+    if is_short.all():
+        dt = float(np.argmax(np.bincount(ms.astype(np.int64)))) / 1000.0
+    elif is_short.any():
+        dt = float(np.argmax(np.bincount(ms[is_short].astype(np.int64)))) / 1000.0
     else:
-        vals, counts = np.unique(ms, return_counts=True)
+        vals, counts = np.unique(ms.astype(np.int64), return_counts=True)
         dt = float(vals[np.argmax(counts)]) / 1000.0
     if dt <= 0:
         raise ValueError("sampling interval below 1 ms is not supported")
@@ -216,21 +223,40 @@ def _time_ns(df: pd.DataFrame) -> np.ndarray:
     return np.asarray(t.array.asi8)  # ns since 1970 UTC, also for tz-aware times
 
 
+def _block_starts(ids: pd.Series) -> np.ndarray:
+    """First row of each block of equal consecutive ids (0 for the first row)."""
+    if len(ids) == 0:
+        return np.empty(0, np.int64)
+    change = np.array(ids.ne(ids.shift()), dtype=bool)  # a writable copy
+    change[0] = True
+    return np.flatnonzero(change)
+
+
 def _block_codes(ids: pd.Series) -> np.ndarray:
     """Number of each row's block of equal consecutive ids (0, 0, 1, 1, 1, 2, ...).
 
     For a table whose drifters are contiguous this is the drifter's index in order
     of appearance (``pd.factorize``), at a fraction of the cost on 1e6 string rows.
     """
-    if len(ids) == 0:
-        return np.empty(0, np.int64)
-    change = np.array(ids.ne(ids.shift()), dtype=bool)  # a writable copy
-    change[0] = True
-    return np.cumsum(change, dtype=np.int64) - 1
+    return _codes_of_blocks(_block_starts(ids), len(ids))
+
+
+def _codes_of_blocks(starts: np.ndarray, n: int) -> np.ndarray:
+    return np.repeat(np.arange(starts.size, dtype=np.int64), np.diff(np.append(starts, n)))
 
 
 def _where(df: pd.DataFrame, i: int) -> str:
     return f"drifter {df['drifter'].iloc[i]!s} at {df['time'].iloc[i]}"
+
+
+def _has_data(v: np.ndarray, use) -> bool:
+    """Whether ``v`` holds a non-NaN value in a row ``use``d (all rows when ``use`` is None)."""
+    if use is None:
+        return bool(v.size) and not np.all(np.isnan(v))
+    head = use[:64]  # the usual case: a value in one of the first used rows, no pass over 1e6 rows
+    if head.any() and not np.all(np.isnan(v[:64][head])):
+        return True
+    return bool(np.any(~np.isnan(v) & use))
 
 
 def position_columns(df: pd.DataFrame, use=None) -> list[str]:
@@ -244,15 +270,24 @@ def position_columns(df: pd.DataFrame, use=None) -> list[str]:
     for c in POSITION_COLUMNS:
         if c not in df.columns:
             continue
-        if c in ("easting", "northing"):
-            out.append(c)
-            continue
-        v = df[c].to_numpy(dtype=float)
-        if use is not None:
-            v = v[use]
-        if v.size and not np.all(np.isnan(v)):
+        if c in ("easting", "northing") or _has_data(df[c].to_numpy(dtype=float), use):
             out.append(c)
     return out
+
+
+@dataclass(frozen=True)
+class _Track:
+    """What :func:`_validated` learnt about a table: its drifter blocks, times and positions."""
+
+    starts: np.ndarray  # first row of each drifter
+    stops: np.ndarray  # one past its last row
+    names: list  # each drifter's id, in order of appearance
+    t_ns: np.ndarray  # times, ns since 1970 UTC
+    pos_cols: list  # position_columns(df, use)
+
+    @property
+    def codes(self) -> np.ndarray:
+        return _codes_of_blocks(self.starts, int(self.t_ns.size))
 
 
 def validate_track(df: pd.DataFrame, *, needs=("drifter", "time", "easting", "northing"), use=None, what="input"):
@@ -286,6 +321,13 @@ def validate_track(df: pd.DataFrame, *, needs=("drifter", "time", "easting", "no
         within a drifter (unsorted or duplicated); drifters not in contiguous
         blocks.  The message names the first offending drifter and time.
     """
+    tr = _validated(df, needs=needs, use=use, what=what)
+    return tr.codes, tr.t_ns
+
+
+def _validated(df: pd.DataFrame, *, needs=("drifter", "time", "easting", "northing"), use=None,
+               what="input") -> _Track:
+    """:func:`validate_track`, returning the drifter blocks instead of a code per row."""
     if not isinstance(df, pd.DataFrame):
         raise SchemaError(f"{what}: expected a pandas DataFrame, got {type(df).__name__}")
     missing = [c for c in needs if c not in df.columns]
@@ -294,22 +336,24 @@ def validate_track(df: pd.DataFrame, *, needs=("drifter", "time", "easting", "no
     n = len(df)
     if use is None:
         use = ~df["rejected"].to_numpy(dtype=bool) if "rejected" in df.columns else np.ones(n, bool)
-    if df["drifter"].isna().any():
-        raise SchemaError(f"{what}: {int(df['drifter'].isna().sum())} row(s) without a drifter id")
+    ids = df["drifter"]
+    if ids.isna().any():
+        raise SchemaError(f"{what}: {int(ids.isna().sum())} row(s) without a drifter id")
     t = _time_ns(df)
-    nat = t == np.iinfo(np.int64).min
-    if np.any(nat & use):
-        raise SchemaError(f"{what}: {int(np.sum(nat & use))} usable row(s) without a time (NaT)")
-    codes = _block_codes(df["drifter"])
-    if n > 1:
-        starts = np.r_[0, np.flatnonzero(np.diff(codes)) + 1]
-        first_names = df["drifter"].iloc[starts].tolist()
-        if len(set(first_names)) != starts.size:
-            raise SchemaError(
-                f"{what}: rows of a drifter are not contiguous; sort the table by (drifter, time)"
-            )
-    for c in position_columns(df, use):
+    if t.size and t.min() == np.iinfo(np.int64).min:
+        nat = t == np.iinfo(np.int64).min
+        if np.any(nat & use):
+            raise SchemaError(f"{what}: {int(np.sum(nat & use))} usable row(s) without a time (NaT)")
+    starts = _block_starts(ids)
+    stops = np.append(starts[1:], n) if n else np.empty(0, np.int64)
+    names = ids.iloc[starts].tolist() if n else []
+    if n > 1 and len(set(names)) != starts.size:
+        raise SchemaError(f"{what}: rows of a drifter are not contiguous; sort the table by (drifter, time)")
+    pos_cols = position_columns(df, use)
+    for c in pos_cols:
         v = df[c].to_numpy(dtype=float)
+        if np.isfinite(np.add.reduce(v)):  # no NaN or infinity anywhere (one pass, no mask)
+            continue
         bad = ~np.isfinite(v) & use
         if bad.any():
             i = int(np.argmax(bad))
@@ -317,25 +361,40 @@ def validate_track(df: pd.DataFrame, *, needs=("drifter", "time", "easting", "no
                 f"{what}: {int(bad.sum())} usable row(s) with NaN or infinite '{c}', first: "
                 f"{_where(df, i)}; mark them rejected or drop them"
             )
+    all_used = bool(use.all())
+    tu = t if all_used else t[use]
+    if tu.size > 1:
+        bad = np.diff(tu) <= 0
+        # the pairs across a change of drifter are not compared: the first used row of each
+        # drifter after the first is at position (used rows before its block) in tu
+        if starts.size > 1:
+            before = np.cumsum(np.add.reduceat(use, starts, dtype=np.int64)[:-1]) if not all_used else starts[1:]
+            cross = before[(before > 0) & (before < tu.size)] - 1
+            bad[cross] = False
+        if bad.any():
+            _raise_unsorted(df, t, use, _codes_of_blocks(starts, n), what)
+    return _Track(starts=starts, stops=stops, names=names, t_ns=t, pos_cols=pos_cols)
+
+
+def _raise_unsorted(df: pd.DataFrame, t: np.ndarray, use: np.ndarray, codes: np.ndarray, what: str) -> None:
+    """Raise the error for times of used rows that go back or repeat within a drifter."""
     iu = np.flatnonzero(use)
-    if iu.size > 1:
-        same = codes[iu[1:]] == codes[iu[:-1]]
-        dtt = np.diff(t[iu])
-        back = same & (dtt < 0)
-        dup = same & (dtt == 0)
-        if back.any():
-            i = iu[1:][int(np.argmax(back))]
-            raise SchemaError(
-                f"{what}: times are not sorted: {_where(df, i)} comes after a later time; "
-                "sort the table by (drifter, time)"
-            )
-        if dup.any():
-            i = iu[1:][int(np.argmax(dup))]
-            raise SchemaError(
-                f"{what}: {int(dup.sum())} duplicated time(s), first: {_where(df, i)}; "
-                "drop or reject the repeated epochs"
-            )
-    return codes, t
+    same = codes[iu[1:]] == codes[iu[:-1]]
+    dtt = np.diff(t[iu])
+    back = same & (dtt < 0)
+    dup = same & (dtt == 0)
+    if back.any():
+        i = iu[1:][int(np.argmax(back))]
+        raise SchemaError(
+            f"{what}: times are not sorted: {_where(df, i)} comes after a later time; "
+            "sort the table by (drifter, time)"
+        )
+    if dup.any():
+        i = iu[1:][int(np.argmax(dup))]
+        raise SchemaError(
+            f"{what}: {int(dup.sum())} duplicated time(s), first: {_where(df, i)}; "
+            "drop or reject the repeated epochs"
+        )
 
 
 def segment_bounds(df: pd.DataFrame, *, what="input"):
@@ -361,18 +420,24 @@ def segment_bounds(df: pd.DataFrame, *, what="input"):
     """
     if "segment" not in df.columns:
         raise SchemaError(f"{what}: no 'segment' column; run `driftproc gaps` on the track first")
-    n = len(df)
-    if n == 0:
+    if len(df) == 0:
         return np.empty(0, np.int64), np.empty(0, np.int64)
-    codes = _block_codes(df["drifter"])
-    seg = df["segment"].to_numpy(dtype=np.int64)
-    change = np.ones(n, bool)
-    change[1:] = (codes[1:] != codes[:-1]) | (seg[1:] != seg[:-1])
+    return _segment_bounds(df["segment"].to_numpy(dtype=np.int64), _block_starts(df["drifter"]), what=what)
+
+
+def _segment_bounds(seg: np.ndarray, blocks: np.ndarray, *, what: str):
+    """:func:`segment_bounds` from the segment numbers and the first row of each drifter."""
+    n = seg.size
+    change = np.empty(n, bool)
+    change[0] = True
+    np.not_equal(seg[1:], seg[:-1], out=change[1:])
+    change[blocks] = True  # a new drifter starts a new run
     starts = np.flatnonzero(change)
     stops = np.append(starts[1:], n)
     keep = seg[starts] >= 0
     starts, stops = starts[keep], stops[keep]
-    key = codes[starts] * (1 << 32) + seg[starts]
+    code = np.searchsorted(blocks, starts, side="right") - 1  # the drifter of each run
+    key = code * (1 << 32) + seg[starts]
     if np.unique(key).size != key.size:
         raise SchemaError(f"{what}: a segment is split over non-consecutive rows; sort by (drifter, time)")
     return starts, stops
@@ -455,18 +520,17 @@ def fill_gaps(
         use &= ~df["interpolated"].to_numpy(dtype=bool)
     if "segment" in df.columns:
         use &= df["segment"].to_numpy(dtype=np.int64) >= 0
-    codes, t_ns = validate_track(df, use=use, what="gaps input")
-    pos_cols = position_columns(df, use)
-    names = pd.unique(df["drifter"])
+    tr = _validated(df, use=use, what="gaps input")
+    t_ns, pos_cols = tr.t_ns, tr.pos_cols
+    pos_in = [df[c].to_numpy(dtype=float) for c in pos_cols]
 
-    src_parts, time_parts, seg_parts, pos_parts, interp_parts = [], [], [], [], []
+    # Per drifter only index arrays are built: `owner` (the input row each output row copies:
+    # a fix its own row, a filled slot the fix before it) and the few filled slots (`miss`,
+    # their times and positions).  Every column is then gathered once over the whole table.
+    owner_parts, seg_parts, miss_parts, miss_t_parts, miss_pos_parts = [], [], [], [], []
+    n_out = 0
     report: dict[str, Any] = {"max_gap_s": float(max_gap_s), "method": method, "drifters": {}}
-    all_pos = df[pos_cols].to_numpy(dtype=float) if pos_cols else np.empty((len(df), 0))
-    bounds = np.flatnonzero(np.diff(codes)) + 1 if len(codes) else np.empty(0, np.int64)
-    block_a = np.r_[0, bounds] if len(codes) else np.empty(0, np.int64)
-    block_b = np.r_[bounds, len(codes)] if len(codes) else np.empty(0, np.int64)
-    for code, name in enumerate(names):
-        a_, b_ = int(block_a[code]), int(block_b[code])  # drifters are contiguous (validated)
+    for name, a_, b_ in zip(tr.names, tr.starts.tolist(), tr.stops.tolist()):
         rows = a_ + np.flatnonzero(use[a_:b_])
         rec: dict[str, Any] = {
             "fixes": int(b_ - a_),
@@ -479,83 +543,96 @@ def fill_gaps(
             rec.update(dropped=True, segments=0, filled=0, gaps_filled=0, gaps_split=0, samples=0)
             continue
         tt = t_ns[rows]
-        dt_s = float(interval_s) if interval_s is not None else detect_interval_s((tt - tt[0]) / _NS)
+        rel = tt - tt[0]
+        dt_s = float(interval_s) if interval_s is not None else detect_interval_s(rel / _NS)
         dt_ns = int(round(dt_s * _NS))
-        k = np.rint((tt - tt[0]) / dt_ns).astype(np.int64)
+        k = np.rint(rel / dt_ns).astype(np.int64)
         # two fixes in one slot: keep the one nearer the slot time
-        off = np.abs(tt - (tt[0] + k * dt_ns))
-        if np.any(np.diff(k) == 0):
+        off = np.abs(rel - k * dt_ns)
+        dk = np.diff(k)  # >= 0: the times are strictly increasing (validated)
+        if np.any(dk == 0):
             order = np.lexsort((off, k))
             first = np.ones(order.size, bool)
             first[1:] = k[order][1:] != k[order][:-1]
             keep = np.sort(order[first])
             rows, k, tt = rows[keep], k[keep], tt[keep]
+            dk = np.diff(k)
         n_off = int(rec["usable"] - rows.size)
         max_missing = int(np.floor(max_gap_s / dt_s + 1e-9))
-        starts, ends = split_runs(k, max_missing=max_missing)
+        holes = dk - 1
+        split = holes > max_missing
+        brk = np.flatnonzero(split)
+        # split_runs(k, max_missing=max_missing), whose checks the construction of k makes true
+        starts = np.concatenate([k[:1], k[brk + 1]])
+        ends = np.concatenate([k[brk], k[-1:]])
         lengths = ends - starts + 1
+        n_d = int(lengths.sum())
         first_out = np.r_[0, np.cumsum(lengths)[:-1]]
         shift = starts - first_out  # output row of slot s in segment i: s - shift[i]
-        k_out = np.arange(lengths.sum()) + np.repeat(shift, lengths)
-        seg = np.repeat(np.arange(starts.size, dtype=np.int32), lengths)
-        holes = np.diff(k) - 1
-        # output row of every fix: its segment (the breaks split_runs made) gives the shift
-        seg_of_fix = np.zeros(k.size, np.int64)
-        np.cumsum(holes > max_missing, out=seg_of_fix[1:])
-        at = k - shift[seg_of_fix]
-        real = np.zeros(k_out.size, bool)
-        real[at] = True
-        src = np.full(k_out.size, -1, np.int64)
-        src[at] = rows
-        time_out = tt[0] + k_out * dt_ns
-        time_out[at] = tt
-        if pos_cols:
-            vals = all_pos[rows]
-            filled = np.empty((k_out.size, vals.shape[1]))
-            filled[at] = vals  # real fixes are copied bit for bit
-            if at.size < k_out.size:  # interpolate only the missing slots
-                filled[~real] = interpolate_slots(k, vals, k_out[~real], method=method, starts=starts, ends=ends)
-            pos_parts.append(filled)
+        fixes_per_seg = np.diff(np.r_[0, brk + 1, k.size])
+        at = k - np.repeat(shift, fixes_per_seg)  # output row of every fix
+        fill = np.flatnonzero((holes > 0) & ~split)  # the fixes before a filled hole
+        if fill.size:
+            h = holes[fill]
+            reps = np.ones(k.size, np.int64)
+            reps[fill] += h
+            owner_parts.append(np.repeat(rows, reps))
+            first_miss = np.cumsum(h) - h
+            step_in_hole = np.arange(int(h.sum())) - np.repeat(first_miss, h)  # 0, 1, ... in each hole
+            before = np.repeat(fill, h)  # the fix before each filled slot
+            k_miss = k[before] + 1 + step_in_hole
+            miss_parts.append(n_out + at[before] + 1 + step_in_hole)
+            miss_t_parts.append(tt[0] + k_miss * dt_ns)
+            if pos_cols:
+                if method == "linear":
+                    # np.interp over the fixes either side of each hole only: each filled slot
+                    # has the same two neighbours, hence the same value, as over all fixes
+                    near = np.unique(np.concatenate([fill, fill + 1]))
+                    kk, rr = k[near], rows[near]
+                    miss_pos_parts.append([np.interp(k_miss, kk, v[rr]) for v in pos_in])
+                else:
+                    vals = np.column_stack([v[rows] for v in pos_in])
+                    filled = interpolate_slots(k, vals, k_miss, method=method, starts=starts, ends=ends)
+                    miss_pos_parts.append([filled[:, j] for j in range(len(pos_cols))])
+        else:
+            owner_parts.append(rows)
+        seg_parts.append(np.repeat(np.arange(starts.size, dtype=np.int32), lengths))
+        n_out += n_d
         rec.update(
             dropped=False,
             interval_s=dt_s,
             segments=int(starts.size),
-            samples=int(k_out.size),
-            filled=int(np.sum(~real)),
-            gaps_filled=int(np.sum((holes > 0) & (holes <= max_missing))),
-            gaps_split=int(np.sum(holes > max_missing)),
+            samples=n_d,
+            filled=int(n_d - k.size),
+            gaps_filled=int(fill.size),
+            gaps_split=int(brk.size),
             longest_gap_s=float(holes.max() * dt_s) if holes.size else 0.0,
             off_grid_dropped=n_off,
             max_time_offset_s=float(off.max() / _NS),
         )
-        src_parts.append(src)
-        time_parts.append(time_out)
-        seg_parts.append(seg)
-        interp_parts.append(~real)
 
-    if src_parts:
-        src = np.concatenate(src_parts)
-        time_out = np.concatenate(time_parts)
-        seg = np.concatenate(seg_parts)
-        interp = np.concatenate(interp_parts)
-        pos = np.concatenate(pos_parts) if pos_cols else np.empty((len(src), 0))
-    else:
-        src = np.empty(0, np.int64)
-        time_out = np.empty(0, np.int64)
-        seg = np.empty(0, np.int32)
-        interp = np.empty(0, bool)
-        pos = np.empty((0, len(pos_cols)))
-    take = np.where(src >= 0, src, 0)
-    real = src >= 0
-    # drifter id of filled rows: the drifter of the neighbouring real fix
-    owner = _owner_rows(src)
+    def _cat(parts, dtype):
+        if len(parts) == 1:
+            return parts[0]
+        return np.concatenate(parts) if parts else np.empty(0, dtype)
+
+    owner = _cat(owner_parts, np.int64)
+    seg = _cat(seg_parts, np.int32)
+    miss = _cat(miss_parts, np.int64)
+    interp = np.zeros(n_out, bool)
+    interp[miss] = True
     data = {}
     for c in df.columns:
         if c in pos_cols or c in ("segment", "interpolated"):
             continue
         col = df[c]
         if c == "time":
-            data[c] = pd.to_datetime(time_out, unit="ns", utc=True)
+            t_out = t_ns[owner]
+            t_out[miss] = _cat(miss_t_parts, np.int64)
+            data[c] = pd.DatetimeIndex(t_out.view("M8[ns]"), tz="UTC")
+            continue
+        if c == "rejected":
+            data[c] = np.zeros(n_out, bool)  # the rejected fixes are gone
             continue
         kind = col.dtype.kind if isinstance(col.dtype, np.dtype) else "O"
         if kind not in "biuf":
@@ -563,29 +640,20 @@ def fill_gaps(
             data[c] = col.take(owner).reset_index(drop=True) if len(df) else col.iloc[:0]
             continue
         arr = col.to_numpy()
-        out = arr[take] if len(arr) else arr[:0]
-        fv = _fill_value(arr.dtype)
-        if fv is not None and len(out):
-            out[~real] = fv
+        out = arr[owner] if len(arr) else arr[:0]
+        if len(out):
+            out[miss] = _fill_value(arr.dtype)
         data[c] = out
-    for i, c in enumerate(pos_cols):
-        data[c] = pos[:, i]
-    data["segment"] = seg.astype(np.int32)
+    for j, c in enumerate(pos_cols):
+        out = pos_in[j][owner]  # real fixes are copied bit for bit
+        if miss_pos_parts:
+            out[miss] = _cat([p[j] for p in miss_pos_parts], float)
+        data[c] = out
+    data["segment"] = seg
     data["interpolated"] = interp
     cols = [c for c in df.columns if c not in ("segment", "interpolated")] + ["segment", "interpolated"]
-    if "rejected" in data:
-        data["rejected"] = np.zeros(len(src), bool)
     # the arrays are new: no copy into consolidated blocks (0.13 s per 1e6 x 13 columns)
-    out = pd.DataFrame({c: data[c] for c in cols}, copy=False)
-    report["rows_out"] = int(len(out))
-    report["interpolated"] = int(interp.sum())
-    return out, report
-
-
-def _owner_rows(src: np.ndarray) -> np.ndarray:
-    """For each output row, an input row of the same drifter (the last real one before it)."""
-    if src.size == 0:
-        return src.astype(np.int64)
-    idx = np.where(src >= 0, np.arange(src.size), -1)
-    idx = np.maximum.accumulate(idx)  # segments start with a real fix, so idx >= 0
-    return src[idx]
+    out_df = pd.DataFrame({c: data[c] for c in cols}, copy=False)
+    report["rows_out"] = int(len(out_df))
+    report["interpolated"] = int(miss.size)
+    return out_df, report
