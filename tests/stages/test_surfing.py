@@ -143,8 +143,14 @@ def test_ceilings_are_validated(track):
 
 
 @pytest.mark.parametrize("onshore", [False, True])
-def test_all_segments_at_once_equal_segment_by_segment_bit_for_bit(onshore):
-    """The vectorised pass over every segment gives what window_velocity + surf_mask give per segment."""
+@pytest.mark.parametrize("mixed_dt", [True, False])
+def test_all_segments_at_once_equal_segment_by_segment_bit_for_bit(onshore, mixed_dt):
+    """The vectorised pass over every segment gives what window_velocity + surf_mask give per segment.
+
+    With one sampling interval every segment has the same window (the shifted-slice path);
+    with 0.5 s and 1 s segments the windows differ (the per-row path).  Segments touch or are
+    separated by rows in no segment, which get no speed and are never surfing.
+    """
     from driftproc.stages.frame import frame_rotation
     from driftproc.stages.gaps import detect_interval_s
     from driftproc.stages.surfing import _segments_surf, window_velocity
@@ -152,9 +158,11 @@ def test_all_segments_at_once_equal_segment_by_segment_bit_for_bit(onshore):
     rng = np.random.default_rng(7)
     lens = rng.integers(2, 400, size=60)
     lens[::7] = 2  # the shortest segments, and some with a half-second grid
-    dts = np.where(rng.random(60) < 0.3, 0.5, 1.0)
+    dts = np.where(rng.random(60) < 0.3, 0.5, 1.0) if mixed_dt else np.ones(60)
+    gaps = np.where(rng.random(60) < 0.5, 0, rng.integers(1, 4, size=60))  # rows between segments
     t_parts, e_parts, n_parts, t0 = [], [], [], 0.0
-    for L, dt in zip(lens, dts):
+    for L, dt, g in zip(lens, dts, gaps):
+        L = L + g  # the segment, then g rows in no segment
         t_parts.append(t0 + dt * np.arange(L))
         t0 = t_parts[-1][-1] + 50.0
         # drift plus bores: runs faster than the threshold of varied length, some across ends
@@ -164,19 +172,35 @@ def test_all_segments_at_once_equal_segment_by_segment_bit_for_bit(onshore):
         n_parts.append(np.cumsum(0.1 * dt * np.ones(L)))
     t_s, e, n_ = (np.concatenate(x) for x in (t_parts, e_parts, n_parts))
     e[rng.integers(0, e.size, 20)] = np.nan  # holes inside segments
-    sb = np.cumsum(lens)
+    sb = np.cumsum(lens + gaps) - gaps
     sa = sb - lens
     R = frame_rotation(80.0) if onshore else None  # onshore ~east: the bores run onshore
     d = np.array([detect_interval_s(t_s[a:b]) for a, b in zip(sa, sb)])
     half = np.maximum(np.rint(4.0 / (2.0 * d)).astype(np.int64), 1)
+    assert (np.unique(half).size > 1) == mixed_dt
     mins = np.ceil(2.0 / d - 1e-9).astype(np.int64)
     margins = np.rint(3.0 / d).astype(np.int64)
-    sp, mask, rows = _segments_surf(e, n_, t_s, sa, sb, half, mins, margins, 2.0, R)
-    assert np.array_equal(rows, np.arange(e.size))
+    sp, mask = _segments_surf(e, n_, t_s, sa, sb, half, mins, margins, 2.0, R)
+    assert sp.shape == mask.shape == e.shape
     assert mask.any() and not mask.all()
+    inside = np.zeros(e.size, bool)
     for i, (a, b) in enumerate(zip(sa, sb)):
+        inside[a:b] = True
         vel = window_velocity(np.column_stack([e[a:b], n_[a:b]]), t_s[a:b], half_width=int(half[i]))
         ref = vel @ R[0] if R is not None else np.hypot(vel[:, 0], vel[:, 1])
         assert np.array_equal(sp[a:b], ref, equal_nan=True), i
         want = surf_mask(ref, threshold_m_s=2.0, min_samples=int(mins[i]), margin_samples=int(margins[i]))
         assert np.array_equal(mask[a:b], want), i
+    assert (~inside).sum() == gaps.sum() > 0
+    assert np.isnan(sp[~inside]).all() and not mask[~inside].any()
+
+
+def test_event_times_are_written_as_pandas_writes_them():
+    """Whole seconds (formatted in one numpy call) and fractions (by pandas) read like Timestamp.isoformat."""
+    from driftproc.stages.surfing import _iso_utc
+
+    whole = np.array([0, 1_709_254_932_000_000_000, -86_400_000_000_000], np.int64)
+    frac = np.r_[whole, 1_709_254_932_500_000_000, 1_709_254_932_123_456_789]
+    for t in (whole, frac):
+        assert _iso_utc(t) == [pd.Timestamp(int(x), tz="UTC").isoformat() for x in t]
+    assert _iso_utc(whole)[1] == "2024-03-01T01:02:12+00:00"

@@ -97,13 +97,12 @@ def detect_interval_s(t_s) -> float:
         d = d[positive]
     if d.size == 0:
         raise ValueError("cannot detect a sampling interval from fewer than two distinct times")
-    ms = np.multiply(d, 1000.0)
-    np.rint(ms, out=ms)  # whole ms, still float: compared and counted below without a copy
-    is_short = ms < 60_000  # logging intervals are below a minute: a histogram, no sort
-    if is_short.all():
-        dt = float(np.argmax(np.bincount(ms.astype(np.int64)))) / 1000.0
-    elif is_short.any():
-        dt = float(np.argmax(np.bincount(ms[is_short].astype(np.int64)))) / 1000.0
+    ms = np.multiply(d, 1000.0, out=d)  # d is this function's own array: no new one
+    np.rint(ms, out=ms)  # whole ms, still float
+    if ms.min() < 60_000:  # logging intervals are below a minute: a histogram, no sort
+        # the longer ones all in the bin 60000, which argmax does not look at
+        np.minimum(ms, 60_000, out=ms)
+        dt = float(np.argmax(np.bincount(ms.astype(np.int64))[:60_000])) / 1000.0
     else:
         vals, counts = np.unique(ms.astype(np.int64), return_counts=True)
         dt = float(vals[np.argmax(counts)]) / 1000.0

@@ -79,12 +79,11 @@ import pandas as pd
 from driftproc.errors import SchemaError
 from driftproc.stages.frame import frame_rotation
 from driftproc.stages.gaps import (
+    _segment_bounds,
+    _validated,
     detect_interval_s,
     interpolate_slots,
-    position_columns,
-    segment_bounds,
     split_runs,
-    validate_track,
 )
 
 __all__ = ["window_velocity", "surf_mask", "surf_threshold_m_s", "reject_surfing", "event_bounds", "G"]
@@ -207,56 +206,111 @@ def surf_mask(speed_ms, *, threshold_m_s: float, min_samples: int, margin_sample
     return np.cumsum(sweep[:n]) > 0
 
 
+def _ranges(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The rows of the intervals ``[a[i], b[i])``, concatenated (a few thousand, not the table)."""
+    lens = b - a
+    return np.arange(int(lens.sum())) + np.repeat(a - (np.cumsum(lens) - lens), lens)
+
+
+def _true_runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`event_bounds` of a boolean array, from the rows where it changes."""
+    if mask.size == 0:
+        return np.empty(0, np.int64), np.empty(0, np.int64)
+    edge = np.flatnonzero(mask[1:] != mask[:-1]) + 1
+    up = mask[edge]
+    a = edge[up]
+    b = edge[~up]
+    if mask[0]:
+        a = np.r_[0, a]
+    if mask[-1]:
+        b = np.r_[b, mask.size]
+    return a, b
+
+
 def _segments_surf(e, n_, t_s, sa, sb, half, min_samples, margins, thr, R):
     """:func:`window_velocity` and :func:`surf_mask` of every segment ``[sa[i], sb[i])`` at once.
 
     Gives the same values, bit for bit, as calling them segment by segment (the windows,
     runs and margins are clipped at each segment's ends; a test compares the two).
-    Returns the window speed and the surfing mask over ``rows``, the rows of the segments.
+    Returns the window speed (NaN outside the segments) and the surfing mask, over all rows.
     """
+    n = t_s.size
     lens = sb - sa
-    seg = np.repeat(np.arange(sa.size), lens)
-    rows = np.arange(lens.sum()) + np.repeat(sa - np.r_[0, np.cumsum(lens)[:-1]], lens)
-    first, last = sa[seg], sb[seg] - 1
-    h = half[seg]
-    lo = np.maximum(rows - h, first)
-    hi = np.minimum(rows + h, last)
-    span = t_s[hi] - t_s[lo]
+    span = np.empty(n)
+    ve = np.empty(n)
+    vn = np.empty(n)
+    if np.all(half == half[0]):
+        # one window for every segment (the usual case): differences of shifted slices, then
+        # the rows whose window a segment end clips (at most 2h a segment) recomputed
+        h = int(half[0])
+        if n > 2 * h:
+            np.subtract(t_s[2 * h :], t_s[: n - 2 * h], out=span[h : n - h])
+            np.subtract(e[2 * h :], e[: n - 2 * h], out=ve[h : n - h])
+            np.subtract(n_[2 * h :], n_[: n - 2 * h], out=vn[h : n - h])
+        head = np.minimum(lens, h)
+        rows = np.concatenate([_ranges(sa, sa + head), _ranges(sb - head, sb)])
+        seg = np.searchsorted(sa, rows, side="right") - 1
+        hw = h
+    else:  # windows of several sizes: every row's window from its own segment
+        seg = np.repeat(np.arange(sa.size), lens)
+        rows = _ranges(sa, sb)
+        hw = half[seg]
+    lo = np.maximum(rows - hw, sa[seg])
+    hi = np.minimum(rows + hw, sb[seg] - 1)
+    span[rows] = t_s[hi] - t_s[lo]
+    ve[rows] = e[hi] - e[lo]
+    vn[rows] = n_[hi] - n_[lo]
+    # rows in no segment (gaps between them, one-row segments): no speed
+    gap_a = np.r_[0, sb]
+    gap_b = np.r_[sa, n]
+    outside = _ranges(gap_a, np.maximum(gap_a, gap_b))
+    span[outside] = np.nan
+    ok = span > 0
+    if not ok.all():
+        span[~ok] = np.nan
     with np.errstate(invalid="ignore", divide="ignore"):
-        inv = np.where(span > 0, span, np.nan)
-        ve = (e[hi] - e[lo]) / inv
-        vn = (n_[hi] - n_[lo]) / inv
+        np.divide(ve, span, out=ve)
+        np.divide(vn, span, out=vn)
     if R is not None:  # the onshore component, as `vel @ R[0]` per segment (the same BLAS call)
-        sp = np.empty(rows.size)
-        off = np.r_[0, np.cumsum(lens)]
-        for i in range(sa.size):  # hundreds of segments, a 2-vector product each
-            a, b = off[i], off[i + 1]
+        sp = np.full(n, np.nan)
+        for a, b in zip(sa.tolist(), sb.tolist()):  # hundreds of segments, a 2-vector product each
             sp[a:b] = np.column_stack([ve[a:b], vn[a:b]]) @ R[0]
     else:
         sp = np.hypot(ve, vn)
-    cand = np.nan_to_num(sp, nan=-np.inf) > thr
-    mask = np.zeros(rows.size, bool)
-    if not cand.any():
-        return sp, mask, rows
-    # runs of candidates, never across a segment boundary
-    start_seg = np.r_[True, seg[1:] != seg[:-1]]
-    end_seg = np.r_[seg[1:] != seg[:-1], True]
-    prev = np.r_[False, cand[:-1]] & ~start_seg
-    nxt = np.r_[cand[1:], False] & ~end_seg
-    a = np.flatnonzero(cand & ~prev)
-    b = np.flatnonzero(cand & ~nxt) + 1  # exclusive
-    sq = seg[a]
+    cand = sp > thr  # NaN is never a candidate
+    mask = np.zeros(n, bool)
+    a, b = _true_runs(cand)
+    if a.size == 0:
+        return sp, mask
+    # runs of candidates, never across a segment boundary (two segments may touch)
+    cut = sa[(sa > 0) & cand[sa] & cand[np.maximum(sa - 1, 0)]]
+    if cut.size:
+        a = np.sort(np.r_[a, cut])
+        b = np.sort(np.r_[b, cut])
+    sq = np.searchsorted(sa, a, side="right") - 1
     keep = (b - a) >= np.maximum(min_samples[sq], 1)
     a, b, sq = a[keep], b[keep], sq[keep]
     if a.size == 0:
-        return sp, mask, rows
-    off = np.r_[0, np.cumsum(lens)]
-    a = np.maximum(a - margins[sq], off[sq])
-    b = np.minimum(b + margins[sq], off[sq + 1])
-    sweep = np.zeros(rows.size + 1, np.int64)
-    np.add.at(sweep, a, 1)
-    np.add.at(sweep, b, -1)
-    return sp, np.cumsum(sweep[:-1]) > 0, rows
+        return sp, mask
+    a = np.maximum(a - margins[sq], sa[sq])
+    b = np.minimum(b + margins[sq], sb[sq])
+    mask[_ranges(a, b)] = True
+    return sp, mask
+
+
+def _segment_intervals(t_s: np.ndarray, sa: np.ndarray, sb: np.ndarray) -> np.ndarray:
+    """``detect_interval_s(t_s[a:b])`` of every segment, without a call per regular segment."""
+    d = np.diff(t_s)
+    change = np.flatnonzero(d[1:] != d[:-1]) + 1  # d[i] differs from d[i - 1] (or is NaN)
+    d0 = d[sa]
+    # regular: every difference inside the segment equals its first one (what detect_interval_s
+    # tests first), whose rounding to 1 ms is then the interval
+    regular = (np.searchsorted(change, sb - 1) == np.searchsorted(change, sa + 1)) & (d0 > 0)
+    out = np.empty(sa.size)
+    for i, (a, b, reg, x) in enumerate(zip(sa.tolist(), sb.tolist(), regular.tolist(), d0.tolist())):
+        dt = round(x, 3) if reg else 0.0
+        out[i] = dt if dt > 0 else detect_interval_s(t_s[a:b])
+    return out
 
 
 def event_bounds(mask) -> tuple[np.ndarray, np.ndarray]:
@@ -269,19 +323,47 @@ def event_bounds(mask) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
-def _event_records(a, b, t_ns, speed, names, codes):
+def _iso_utc(t_ns: np.ndarray) -> list[str]:
+    """``pd.Timestamp(t, tz="UTC").isoformat()`` of each time (ns since 1970)."""
+    whole = t_ns % _NS == 0
+    if not whole.all():
+        return [pd.Timestamp(int(t), tz="UTC").isoformat() for t in t_ns.tolist()]
+    return [s + "+00:00" for s in np.datetime_as_string(t_ns.astype("M8[ns]").astype("M8[s]")).tolist()]
+
+
+def _event_records(a, b, t_ns, speed, names, blocks):
+    """One record per event ``[a[i], b[i])``; ``blocks`` holds the first row of each drifter."""
+    if len(a) == 0:
+        return []
+    a = np.asarray(a, np.int64)
+    b = np.asarray(b, np.int64)
+    who = (np.searchsorted(blocks, a, side="right") - 1).tolist()
+    start = _iso_utc(t_ns[a])
+    end = _iso_utc(t_ns[b - 1])
+    dur = ((t_ns[b - 1] - t_ns[a]) / _NS).tolist()
+    rows = _ranges(a, b)
+    sp_ev = speed[rows]
+    first = np.cumsum(b - a) - (b - a)
+    n_fin = np.add.reduceat(np.isfinite(sp_ev), first, dtype=np.int64).tolist()
+    n_nan = np.add.reduceat(np.isnan(sp_ev), first, dtype=np.int64).tolist()
     out = []
-    for i, j in zip(a, b):  # one record per event (a handful per hour), not per sample
+    for k, (i, j) in enumerate(zip(a.tolist(), b.tolist())):  # one record per event, not per sample
         sp = speed[i:j]
+        if n_fin[k] == 0:
+            mx = mn = None
+        elif n_nan[k] == 0:  # no NaN: max and mean are nanmax and nanmean, bit for bit
+            mx, mn = float(sp.max()), float(sp.mean())
+        else:
+            mx, mn = float(np.nanmax(sp)), float(np.nanmean(sp))
         out.append(
             {
-                "drifter": str(names[codes[i]]),
-                "start": pd.Timestamp(int(t_ns[i]), tz="UTC").isoformat(),
-                "end": pd.Timestamp(int(t_ns[j - 1]), tz="UTC").isoformat(),
-                "duration_s": float((t_ns[j - 1] - t_ns[i]) / _NS),
-                "samples": int(j - i),
-                "max_speed_m_s": float(np.nanmax(sp)) if np.isfinite(sp).any() else None,
-                "mean_speed_m_s": float(np.nanmean(sp)) if np.isfinite(sp).any() else None,
+                "drifter": str(names[who[k]]),
+                "start": start[k],
+                "end": end[k],
+                "duration_s": dur[k],
+                "samples": j - i,
+                "max_speed_m_s": mx,
+                "mean_speed_m_s": mn,
             }
         )
     return out
@@ -373,43 +455,53 @@ def reject_surfing(
     if "segment" not in df.columns or "interpolated" not in df.columns:
         raise SchemaError("surfing input has no 'segment'/'interpolated' columns; run `driftproc gaps` first")
     seg_in = df["segment"].to_numpy(dtype=np.int64)
-    codes, t_ns = validate_track(df, use=seg_in >= 0, what="surfing input")
-    if np.any(np.diff(t_ns)[np.diff(codes) == 0] <= 0):
-        raise SchemaError("surfing input: times not strictly increasing within a drifter; run `driftproc gaps` first")
-    starts, stops = segment_bounds(df, what="surfing input")
+    used = seg_in >= 0
+    tr = _validated(df, use=used, what="surfing input")
+    t_ns, names, blocks = tr.t_ns, tr.names, tr.starts
+    n = len(df)
+    if n > 1:
+        back = np.diff(t_ns) <= 0
+        back[blocks[1:] - 1] = False  # the first row of the next drifter
+        if back.any():
+            raise SchemaError("surfing input: times not strictly increasing within a drifter; "
+                              "run `driftproc gaps` first")
+    if n:
+        starts, stops = _segment_bounds(seg_in, blocks, what="surfing input")
+    else:
+        starts = stops = np.empty(0, np.int64)
     e = df["easting"].to_numpy(dtype=float)
     n_ = df["northing"].to_numpy(dtype=float)
     t_s = (t_ns - (t_ns[0] if t_ns.size else 0)) / _NS
-    n = len(df)
-    surf = np.zeros(n, bool)
-    speed_all = np.full(n, np.nan)
     R = frame_rotation(float(shore_normal_deg)) if onshore and shore_normal_deg is not None else None
     long_seg = (stops - starts) >= 2
     sa, sb = starts[long_seg], stops[long_seg]
     if sa.size:
         # per segment only its interval and the window sizes; the arithmetic runs over all
         # segments at once (a long record has hundreds: one call each cost 0.4 s at 1e6 rows)
-        dts = np.array([detect_interval_s(t_s[a:b]) for a, b in zip(sa, sb)])
+        dts = _segment_intervals(t_s, sa, sb)
         half = np.maximum(np.rint(window_s / (2.0 * dts)).astype(np.int64), 1)
         min_samples = np.ceil(min_duration_s / dts - 1e-9).astype(np.int64)
         margins = np.rint(margin_s / dts).astype(np.int64)
-        sp, surf_rows, rows = _segments_surf(e, n_, t_s, sa, sb, half, min_samples, margins, thr, R)
-        speed_all[rows] = sp
-        surf[rows] = surf_rows
+        speed_all, surf = _segments_surf(e, n_, t_s, sa, sb, half, min_samples, margins, thr, R)
+    else:
+        speed_all, surf = np.full(n, np.nan), np.zeros(n, bool)
 
     # physics ceilings: faster than any bore is a spike, longer than any bore ride is transport
-    ea, eb = event_bounds(surf)
+    ea, eb = _true_runs(surf)
     not_surfing = []
-    hole_ev = np.zeros(n, bool)
+    drop_idx = _ranges(ea, eb)  # samples removed from the positions (surfing or not drift)
+    bad = np.zeros(ea.size, bool)
     if ea.size:
         dur = (t_ns[eb - 1] - t_ns[ea]) / _NS - 2.0 * margin_s  # the run above threshold, without margins
-        sp_ok = np.where(np.isfinite(speed_all), speed_all, -np.inf)
-        vmax = np.maximum.reduceat(sp_ok, ea)
-        fast = vmax > max_speed_m_s
+        # fast: a finite window speed above the ceiling from the event's start to the next
+        # event's (the spans np.maximum.reduceat takes from the event starts)
+        over = np.flatnonzero(speed_all > max_speed_m_s)
+        over = over[np.isfinite(speed_all[over])]
+        fast = np.searchsorted(over, np.r_[ea[1:], n]) > np.searchsorted(over, ea)
         long_ = dur > max_duration_s
         bad = fast | long_
         if bad.any():
-            recs = _event_records(ea[bad], eb[bad], t_ns, speed_all, pd.unique(df["drifter"]), codes)
+            recs = _event_records(ea[bad], eb[bad], t_ns, speed_all, names, blocks)
             for r, lg in zip(recs, long_[bad], strict=True):
                 r["kind"] = "transport" if lg else "spike"
                 r["why"] = (f"{r['duration_s'] - 2 * margin_s:.0f} s above {thr:g} m/s, longer than a bore "
@@ -418,79 +510,84 @@ def reject_surfing(
                             f"window speed {r['max_speed_m_s']:.1f} m/s above the bore-speed ceiling "
                             f"(max_speed_m_s {max_speed_m_s:g} m/s)")
                 not_surfing.append(r)
-            mark = np.zeros(n + 1, np.int64)
-            np.add.at(mark, ea[bad], 1)
-            np.add.at(mark, eb[bad], -1)
-            hole_ev = np.cumsum(mark[:n]) > 0
-    removed_ev = hole_ev
-    surf = surf & ~hole_ev  # what stays is surfing
-    drop = surf | removed_ev  # samples removed from the positions (surfing or not drift)
+            surf[_ranges(ea[bad], eb[bad])] = False  # what stays is surfing
+    sa_ev, sb_ev = ea[~bad], eb[~bad]  # the surfing events (whole runs of `surf`)
 
-    out = df.copy(deep=False)  # new columns replace, never write into, the input's arrays
-    out["surfing"] = surf
-    pos_cols = position_columns(df, seg_in >= 0)
-    names = pd.unique(df["drifter"])
-    new_seg = np.full(n, -1, np.int32)
-    new_interp = np.zeros(n, bool)
-    pos = out[pos_cols].to_numpy(dtype=float)
-    new_pos = np.full_like(pos, np.nan)
-    events = []
-    per = {}
+    pos_cols = tr.pos_cols
     interp_in = df["interpolated"].to_numpy(dtype=bool)
     # holes to reopen: surfing samples, and the filled samples of any dropout run that
     # touches a surfing run (they were interpolated from positions that may be surfing)
-    hole = (drop | interp_in) & (seg_in >= 0)
-    d = np.diff(np.r_[0, hole.astype(np.int8), 0])
-    ha, hb = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
-    rehole = drop.copy()
-    if ha.size:
-        csum = np.r_[0, np.cumsum(drop)]
-        touched = (csum[hb] - csum[ha]) > 0
-        mark = np.zeros(n + 1, np.int64)
-        np.add.at(mark, ha[touched], 1)
-        np.add.at(mark, hb[touched], -1)
-        rehole |= np.cumsum(mark[:n]) > 0
-    for code, name in enumerate(names):
-        rows = np.flatnonzero(codes == code)
-        good = rows[(seg_in[rows] >= 0) & ~rehole[rows]]
-        a_, b_ = event_bounds(surf[rows])
-        ev = _event_records(rows[a_], rows[b_ - 1] + 1, t_ns, speed_all, names, codes)
+    hole = np.union1d(drop_idx, np.flatnonzero(interp_in))
+    hole = hole[used[hole]]
+    rehole = drop_idx
+    if hole.size and drop_idx.size:
+        run0 = np.flatnonzero(np.r_[True, np.diff(hole) != 1])  # first of each run of consecutive rows
+        run_len = np.diff(np.r_[run0, hole.size])
+        dropped = np.zeros(n, bool)
+        dropped[drop_idx] = True
+        touched = np.add.reduceat(dropped[hole], run0, dtype=np.int64) > 0
+        rehole = np.union1d(drop_idx, hole[np.repeat(touched, run_len)])
+    good_all = used.copy()
+    good_all[rehole] = False
+    not_good = np.flatnonzero(~good_all)
+    new_seg = np.full(n, -1, np.int32)
+    new_interp = interp_in & good_all
+    pos_in = [df[c].to_numpy(dtype=float) for c in pos_cols]
+    new_pos = [np.array(p, dtype=float) for p in pos_in]  # non-surfing samples unchanged, bit for bit
+    for p in new_pos:
+        p[not_good] = np.nan
+    events = []
+    per = {}
+    for name, A, B in zip(names, blocks.tolist(), tr.stops.tolist()):
+        # this drifter's part of each surfing event
+        lo = np.maximum(sa_ev, A)
+        hi = np.minimum(sb_ev, B)
+        inb = lo < hi
+        ev = _event_records(lo[inb], hi[inb], t_ns, speed_all, names, blocks)
         events.extend(ev)
         per[str(name)] = {
             "events": len(ev),
-            "surfing_samples": int(surf[rows].sum()),
+            "surfing_samples": int(np.sum(hi[inb] - lo[inb])),
             "surfing_s": float(sum(x["duration_s"] for x in ev)),
         }
+        good = A + np.flatnonzero(good_all[A:B])
         if good.size == 0:
             continue
-        dt = detect_interval_s(t_s[rows]) if rows.size > 1 else 1.0
+        dt = detect_interval_s(t_s[A:B]) if B - A > 1 else 1.0
         dt_ns = int(round(dt * _NS))
-        k_all = np.rint((t_ns[rows] - t_ns[rows[0]]) / dt_ns).astype(np.int64)
+        k_all = np.rint((t_ns[A:B] - t_ns[A]) / dt_ns).astype(np.int64)
         max_missing = int(np.floor(max_gap_s / dt + 1e-9))
         # never join across the gap stage's splits: move each input segment further along
         # the slot axis than any hole that could be bridged
-        sr = seg_in[rows]
-        k_all = k_all + np.maximum(sr, 0) * (int(k_all[-1]) + max_missing + 2)
-        k_good = k_all[np.searchsorted(rows, good)]
+        sr = seg_in[A:B]
+        k_all += np.maximum(sr, 0) * (int(k_all[-1]) + max_missing + 2)
+        k_good = k_all[good - A]
         s_, e_ = split_runs(k_good, max_missing=max_missing)
-        # segment of each row: the run whose [start, end] holds its slot
-        i = np.searchsorted(s_, k_all, side="right") - 1
-        inside = (i >= 0) & (k_all <= e_[np.maximum(i, 0)]) & (sr >= 0)
-        rr = rows[inside]
-        new_seg[rr] = i[inside].astype(np.int32)
-        vals = pos[good]
-        is_good = np.zeros(n, bool)
-        is_good[good] = True
-        new_pos[good] = vals  # non-surfing samples unchanged, bit for bit
-        refill = inside & ~is_good[rows]
-        if refill.any():  # interpolate only the reopened holes that are short enough
-            new_pos[rows[refill]] = interpolate_slots(k_good, vals, k_all[refill], method=method, starts=s_, ends=e_)
-        new_interp[rr] = ~is_good[rr] | interp_in[rr]
+        # segment of each good row: the run split_runs put its slot in
+        run = np.zeros(good.size, np.int32)
+        np.cumsum(np.diff(k_good) - 1 > max_missing, out=run[1:])
+        new_seg[good] = run
+        # the other rows: in a run when their slot lies inside one (a hole short enough to refill)
+        other = not_good[np.searchsorted(not_good, A) : np.searchsorted(not_good, B)]
+        k_other = k_all[other - A]
+        i = np.searchsorted(s_, k_other, side="right") - 1
+        inside = (i >= 0) & (k_other <= e_[np.maximum(i, 0)]) & (sr[other - A] >= 0)
+        refill = other[inside]
+        if refill.size:  # interpolate only the reopened holes that are short enough
+            new_seg[refill] = i[inside].astype(np.int32)
+            vals = np.column_stack([p[good] for p in pos_in])
+            filled = interpolate_slots(k_good, vals, k_other[inside], method=method, starts=s_, ends=e_)
+            for j, p in enumerate(new_pos):
+                p[refill] = filled[:, j]
+            new_interp[refill] = True
         per[str(name)]["segments"] = int(s_.size)
-    for j, c in enumerate(pos_cols):
-        out[c] = new_pos[:, j]
+    out = df.copy(deep=False)  # new columns replace, never write into, the input's arrays
+    out["surfing"] = surf
+    for c, p in zip(pos_cols, new_pos):
+        out[c] = p
     out["segment"] = new_seg
     out["interpolated"] = new_interp
+    dropped_seg = new_seg[drop_idx]
     report = {
         "threshold_m_s": thr,
         "max_speed_m_s": float(max_speed_m_s),
@@ -505,7 +602,7 @@ def reject_surfing(
         "events": events,
         "n_events": len(events),
         "surfing_samples": int(surf.sum()),
-        "refilled_samples": int(np.sum(drop & (new_seg >= 0))),
+        "refilled_samples": int(np.sum(dropped_seg >= 0)),
         "removed_samples": int(np.sum(new_seg < 0) - np.sum(seg_in < 0)),
         "drifters": per,
     }
