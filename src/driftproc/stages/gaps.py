@@ -87,11 +87,20 @@ def detect_interval_s(t_s) -> float:
     """
     t = np.asarray(t_s, dtype=float)
     d = np.diff(t)
-    # regular series: the common case, no sort (min == max == d[0]: all equal, no NaN)
-    if d.size and d[0] > 0 and d.min() == d[0] and d.max() == d[0]:
-        dt = round(float(d[0]), 3)
-        if dt > 0:
-            return dt
+    if d.size:
+        # the common cases, no sort: a regular series, or one whose differences mostly equal
+        # one value (a 1 Hz log with gaps), which is then the most frequent whole millisecond
+        for d0 in (d[0], d[d.size // 2]):
+            if not d0 > 0:
+                continue
+            same = np.count_nonzero(d == d0)
+            if same == d.size:
+                dt = round(float(d0), 3)
+                if dt > 0:
+                    return dt
+            ms0 = float(np.rint(d0 * 1000.0))
+            if 2 * same > d.size and 0 < ms0 < 60_000:
+                return ms0 / 1000.0
     positive = d > 0
     if not positive.all():
         d = d[positive]
@@ -558,21 +567,19 @@ def fill_gaps(
             dk = np.diff(k)
         n_off = int(rec["usable"] - rows.size)
         max_missing = int(np.floor(max_gap_s / dt_s + 1e-9))
-        holes = dk - 1
-        split = holes > max_missing
-        brk = np.flatnonzero(split)
-        # split_runs(k, max_missing=max_missing), whose checks the construction of k makes true
+        # a hole of dk - 1 missing slots follows each fix; split_runs(k, max_missing=max_missing),
+        # whose checks the construction of k makes true
+        brk = np.flatnonzero(dk > max_missing + 1)
         starts = np.concatenate([k[:1], k[brk + 1]])
         ends = np.concatenate([k[brk], k[-1:]])
         lengths = ends - starts + 1
         n_d = int(lengths.sum())
         first_out = np.r_[0, np.cumsum(lengths)[:-1]]
         shift = starts - first_out  # output row of slot s in segment i: s - shift[i]
-        fixes_per_seg = np.diff(np.r_[0, brk + 1, k.size])
-        at = k - np.repeat(shift, fixes_per_seg)  # output row of every fix
-        fill = np.flatnonzero((holes > 0) & ~split)  # the fixes before a filled hole
+        fill = np.flatnonzero((dk > 1) & (dk <= max_missing + 1))  # the fixes before a filled hole
         if fill.size:
-            h = holes[fill]
+            h = dk[fill] - 1
+            at_fill = k[fill] - shift[np.searchsorted(brk, fill)]  # their output rows
             reps = np.ones(k.size, np.int64)
             reps[fill] += h
             owner_parts.append(np.repeat(rows, reps))
@@ -580,7 +587,7 @@ def fill_gaps(
             step_in_hole = np.arange(int(h.sum())) - np.repeat(first_miss, h)  # 0, 1, ... in each hole
             before = np.repeat(fill, h)  # the fix before each filled slot
             k_miss = k[before] + 1 + step_in_hole
-            miss_parts.append(n_out + at[before] + 1 + step_in_hole)
+            miss_parts.append(n_out + np.repeat(at_fill, h) + 1 + step_in_hole)
             miss_t_parts.append(tt[0] + k_miss * dt_ns)
             if pos_cols:
                 if method == "linear":
@@ -605,7 +612,7 @@ def fill_gaps(
             filled=int(n_d - k.size),
             gaps_filled=int(fill.size),
             gaps_split=int(brk.size),
-            longest_gap_s=float(holes.max() * dt_s) if holes.size else 0.0,
+            longest_gap_s=float((dk.max() - 1) * dt_s) if dk.size else 0.0,
             off_grid_dropped=n_off,
             max_time_offset_s=float(off.max() / _NS),
         )
@@ -628,7 +635,7 @@ def fill_gaps(
         if c == "time":
             t_out = t_ns[owner]
             t_out[miss] = _cat(miss_t_parts, np.int64)
-            data[c] = pd.DatetimeIndex(t_out.view("M8[ns]"), tz="UTC")
+            data[c] = pd.array(t_out.view("M8[ns]"), dtype=pd.DatetimeTZDtype("ns", "UTC"), copy=False)
             continue
         if c == "rejected":
             data[c] = np.zeros(n_out, bool)  # the rejected fixes are gone
