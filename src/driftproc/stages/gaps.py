@@ -233,11 +233,30 @@ def _time_ns(df: pd.DataFrame) -> np.ndarray:
 
 def _block_starts(ids: pd.Series) -> np.ndarray:
     """First row of each block of equal consecutive ids (0 for the first row)."""
-    if len(ids) == 0:
+    n = len(ids)
+    if n == 0:
         return np.empty(0, np.int64)
-    change = np.array(ids.ne(ids.shift()), dtype=bool)  # a writable copy
+    arr = _arrow(ids)
+    if arr is not None:  # strings: compared in arrow, without the shifted copy pandas makes
+        import pyarrow.compute as pc
+
+        change = np.empty(n, bool)
+        change[1:] = pc.fill_null(pc.not_equal(arr.slice(1), arr.slice(0, n - 1)), True).to_numpy()
+    else:
+        change = np.array(ids.ne(ids.shift()), dtype=bool)  # a writable copy
     change[0] = True
     return np.flatnonzero(change)
+
+
+def _arrow(col: pd.Series):
+    """The pyarrow data of a column pandas holds in arrow (strings), else None."""
+    arr = col.array
+    return arr.__arrow_array__() if isinstance(arr, pd.arrays.ArrowExtensionArray) else None
+
+
+def _has_na(col: pd.Series) -> bool:
+    arr = _arrow(col)
+    return arr.null_count > 0 if arr is not None else bool(col.isna().any())
 
 
 def _block_codes(ids: pd.Series) -> np.ndarray:
@@ -345,7 +364,7 @@ def _validated(df: pd.DataFrame, *, needs=("drifter", "time", "easting", "northi
     if use is None:
         use = ~df["rejected"].to_numpy(dtype=bool) if "rejected" in df.columns else np.ones(n, bool)
     ids = df["drifter"]
-    if ids.isna().any():
+    if _has_na(ids):
         raise SchemaError(f"{what}: {int(ids.isna().sum())} row(s) without a drifter id")
     t = _time_ns(df)
     if t.size and t.min() == np.iinfo(np.int64).min:
@@ -556,7 +575,9 @@ def fill_gaps(
         dt_ns = int(round(dt_s * _NS))
         k = np.rint(rel / dt_ns).astype(np.int64)
         # two fixes in one slot: keep the one nearer the slot time
-        off = np.abs(rel - k * dt_ns)
+        off = k * dt_ns
+        np.subtract(rel, off, out=off)
+        np.abs(off, out=off)
         dk = np.diff(k)  # >= 0: the times are strictly increasing (validated)
         if np.any(dk == 0):
             order = np.lexsort((off, k))
@@ -580,12 +601,10 @@ def fill_gaps(
         if fill.size:
             h = dk[fill] - 1
             at_fill = k[fill] - shift[np.searchsorted(brk, fill)]  # their output rows
-            reps = np.ones(k.size, np.int64)
-            reps[fill] += h
-            owner_parts.append(np.repeat(rows, reps))
+            before = np.repeat(fill, h)  # the fix before each filled slot
+            owner_parts.append(np.insert(rows, before + 1, rows[before]))
             first_miss = np.cumsum(h) - h
             step_in_hole = np.arange(int(h.sum())) - np.repeat(first_miss, h)  # 0, 1, ... in each hole
-            before = np.repeat(fill, h)  # the fix before each filled slot
             k_miss = k[before] + 1 + step_in_hole
             miss_parts.append(n_out + np.repeat(at_fill, h) + 1 + step_in_hole)
             miss_t_parts.append(tt[0] + k_miss * dt_ns)
@@ -643,15 +662,21 @@ def fill_gaps(
         kind = col.dtype.kind if isinstance(col.dtype, np.dtype) else "O"
         if kind not in "biuf":
             # ids, file names (strings, categories): the neighbouring real fix's value
-            data[c] = col.take(owner).reset_index(drop=True) if len(df) else col.iloc[:0]
+            pa_col = _arrow(col) if len(df) else None
+            if pa_col is not None:  # what Series.take does, without its 10 ms of index checks
+                import pyarrow as pa
+
+                data[c] = pd.array(pa_col.take(pa.array(owner)), dtype=col.dtype)
+            else:
+                data[c] = col.take(owner).reset_index(drop=True) if len(df) else col.iloc[:0]
             continue
         arr = col.to_numpy()
-        out = arr[owner] if len(arr) else arr[:0]
+        out = np.take(arr, owner) if len(arr) else arr[:0]
         if len(out):
             out[miss] = _fill_value(arr.dtype)
         data[c] = out
     for j, c in enumerate(pos_cols):
-        out = pos_in[j][owner]  # real fixes are copied bit for bit
+        out = np.take(pos_in[j], owner)  # real fixes are copied bit for bit
         if miss_pos_parts:
             out[miss] = _cat([p[j] for p in miss_pos_parts], float)
         data[c] = out
