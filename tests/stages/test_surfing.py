@@ -144,12 +144,15 @@ def test_ceilings_are_validated(track):
 
 @pytest.mark.parametrize("onshore", [False, True])
 @pytest.mark.parametrize("mixed_dt", [True, False])
-def test_all_segments_at_once_equal_segment_by_segment_bit_for_bit(onshore, mixed_dt):
+@pytest.mark.parametrize("exact", [True, False])
+def test_all_segments_at_once_equal_segment_by_segment_bit_for_bit(onshore, mixed_dt, exact):
     """The vectorised pass over every segment gives what window_velocity + surf_mask give per segment.
 
     With one sampling interval every segment has the same window (the shifted-slice path);
     with 0.5 s and 1 s segments the windows differ (the per-row path).  Segments touch or are
-    separated by rows in no segment, which get no speed and are never surfing.
+    separated by rows in no segment, which get no speed and are never surfing.  Without
+    ``exact_speed`` the speed is bit for bit hypot's above the threshold and in the mask, and
+    within an ulp of it elsewhere.
     """
     from driftproc.stages.frame import frame_rotation
     from driftproc.stages.gaps import detect_interval_s
@@ -180,7 +183,7 @@ def test_all_segments_at_once_equal_segment_by_segment_bit_for_bit(onshore, mixe
     assert (np.unique(half).size > 1) == mixed_dt
     mins = np.ceil(2.0 / d - 1e-9).astype(np.int64)
     margins = np.rint(3.0 / d).astype(np.int64)
-    sp, mask = _segments_surf(e, n_, t_s, sa, sb, half, mins, margins, 2.0, R)
+    sp, mask = _segments_surf(e, n_, t_s, sa, sb, half, mins, margins, 2.0, R, exact_speed=exact)
     assert sp.shape == mask.shape == e.shape
     assert mask.any() and not mask.all()
     inside = np.zeros(e.size, bool)
@@ -188,7 +191,12 @@ def test_all_segments_at_once_equal_segment_by_segment_bit_for_bit(onshore, mixe
         inside[a:b] = True
         vel = window_velocity(np.column_stack([e[a:b], n_[a:b]]), t_s[a:b], half_width=int(half[i]))
         ref = vel @ R[0] if R is not None else np.hypot(vel[:, 0], vel[:, 1])
-        assert np.array_equal(sp[a:b], ref, equal_nan=True), i
+        if exact or R is not None:
+            assert np.array_equal(sp[a:b], ref, equal_nan=True), i
+        else:
+            need = mask[a:b] | ~(ref <= 2.0 * (1 - 1e-12))
+            assert np.array_equal(sp[a:b][need], ref[need], equal_nan=True), i
+            np.testing.assert_allclose(sp[a:b], ref, rtol=3e-16, atol=0, equal_nan=True)
         want = surf_mask(ref, threshold_m_s=2.0, min_samples=int(mins[i]), margin_samples=int(margins[i]))
         assert np.array_equal(mask[a:b], want), i
     assert (~inside).sum() == gaps.sum() > 0
@@ -204,3 +212,25 @@ def test_event_times_are_written_as_pandas_writes_them():
     for t in (whole, frac):
         assert _iso_utc(t) == [pd.Timestamp(int(x), tz="UTC").isoformat() for x in t]
     assert _iso_utc(whole)[1] == "2024-03-01T01:02:12+00:00"
+
+
+def test_speeds_at_the_threshold_to_the_last_bit():
+    """Window speeds equal to the threshold, or an ulp either side, are candidates exactly as hypot decides."""
+    from driftproc.stages.surfing import _segments_surf
+
+    rng = np.random.default_rng(3)
+    t = np.arange(400, dtype=float)
+    e = np.cumsum(rng.normal(0, 2.0, t.size))
+    n_ = np.cumsum(rng.normal(0, 2.0, t.size))
+    sa, sb = np.array([0]), np.array([t.size])
+    one = np.array([1])
+    sp_ref, _ = _segments_surf(e, n_, t, sa, sb, one, one, np.array([0]), 2.0, None, exact_speed=True)
+    for s0 in np.sort(sp_ref)[[50, 200, 350]]:  # thresholds at row speeds: ties
+        for thr in (np.nextafter(s0, 0), s0, np.nextafter(s0, np.inf)):
+            args = (e, n_, t, sa, sb, one, one, np.array([0]), float(thr), None)
+            sp_x, mask_x = _segments_surf(*args, exact_speed=True)
+            sp_f, mask_f = _segments_surf(*args, exact_speed=False)
+            assert np.array_equal(mask_x, sp_x > thr)  # one-sample events, no margin
+            assert np.array_equal(mask_f, mask_x)
+            assert np.array_equal(sp_f[mask_x], sp_x[mask_x])
+            np.testing.assert_allclose(sp_f, sp_x, rtol=3e-16, atol=0)

@@ -85,8 +85,11 @@ def detect_interval_s(t_s) -> float:
     >>> detect_interval_s([0.0, 0.2, 0.4, 0.6])
     0.2
     """
-    t = np.asarray(t_s, dtype=float)
-    d = np.diff(t)
+    return _interval_of_diffs(np.diff(np.asarray(t_s, dtype=float)))
+
+
+def _interval_of_diffs(d: np.ndarray, *, scratch: bool = True) -> float:
+    """:func:`detect_interval_s` from the time differences ``d``, s (``scratch``: ``d`` may be overwritten)."""
     if d.size:
         # the common cases, no sort: a regular series, or one whose differences mostly equal
         # one value (a 1 Hz log with gaps), which is then the most frequent whole millisecond
@@ -104,9 +107,10 @@ def detect_interval_s(t_s) -> float:
     positive = d > 0
     if not positive.all():
         d = d[positive]
+        scratch = True
     if d.size == 0:
         raise ValueError("cannot detect a sampling interval from fewer than two distinct times")
-    ms = np.multiply(d, 1000.0, out=d)  # d is this function's own array: no new one
+    ms = np.multiply(d, 1000.0, out=d if scratch else None)
     np.rint(ms, out=ms)  # whole ms, still float
     if ms.min() < 60_000:  # logging intervals are below a minute: a histogram, no sort
         # the longer ones all in the bin 60000, which argmax does not look at

@@ -80,6 +80,7 @@ import pandas as pd
 from driftproc.errors import SchemaError
 from driftproc.stages.frame import frame_rotation
 from driftproc.stages.gaps import (
+    _interval_of_diffs,
     _segment_bounds,
     _validated,
     detect_interval_s,
@@ -228,12 +229,17 @@ def _true_runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return a, b
 
 
-def _segments_surf(e, n_, t_s, sa, sb, half, min_samples, margins, thr, R):
+def _segments_surf(e, n_, t_s, sa, sb, half, min_samples, margins, thr, R, *, exact_speed=True):
     """:func:`window_velocity` and :func:`surf_mask` of every segment ``[sa[i], sb[i])`` at once.
 
     Gives the same values, bit for bit, as calling them segment by segment (the windows,
     runs and margins are clipped at each segment's ends; a test compares the two).
     Returns the window speed (NaN outside the segments) and the surfing mask, over all rows.
+
+    With ``exact_speed`` false the speed magnitude is ``np.hypot`` (a libm call per row, 20 ms
+    at 1e6 rows) only in the rows where it may exceed the threshold and in the mask; in the
+    others it is ``sqrt(ve**2 + vn**2)``, within an ulp of it and, like it, below the threshold.
+    The mask is the same either way.
     """
     n = t_s.size
     lens = sb - sa
@@ -276,8 +282,16 @@ def _segments_surf(e, n_, t_s, sa, sb, half, min_samples, margins, thr, R):
         sp = np.full(n, np.nan)
         for a, b in zip(sa.tolist(), sb.tolist()):  # hundreds of segments, a 2-vector product each
             sp[a:b] = np.column_stack([ve[a:b], vn[a:b]]) @ R[0]
-    else:
+    elif exact_speed or not 1e-100 < thr < 1e100:
         sp = np.hypot(ve, vn)
+    else:
+        sp = np.multiply(ve, ve)
+        np.add(sp, np.multiply(vn, vn, out=span), out=sp)  # span is no longer needed
+        # below lim, hypot (within an ulp of the true norm) is below thr: the squares' rounding
+        # is 4e-16 relative, the margin 1e-12; NaN rows (not <= lim) get hypot too
+        near = np.flatnonzero(~(sp <= thr * thr * (1.0 - 1e-12)))
+        np.sqrt(sp, out=sp)
+        sp[near] = np.hypot(ve[near], vn[near])
     cand = sp > thr  # NaN is never a candidate
     mask = np.zeros(n, bool)
     a, b = _true_runs(cand)
@@ -295,13 +309,15 @@ def _segments_surf(e, n_, t_s, sa, sb, half, min_samples, margins, thr, R):
         return sp, mask
     a = np.maximum(a - margins[sq], sa[sq])
     b = np.minimum(b + margins[sq], sb[sq])
-    mask[_ranges(a, b)] = True
+    rows = _ranges(a, b)
+    mask[rows] = True
+    if R is None and not exact_speed:  # the exact speed in the events (their margins too)
+        sp[rows] = np.hypot(ve[rows], vn[rows])
     return sp, mask
 
 
-def _segment_intervals(t_s: np.ndarray, sa: np.ndarray, sb: np.ndarray) -> np.ndarray:
-    """``detect_interval_s(t_s[a:b])`` of every segment, without a call per regular segment."""
-    d = np.diff(t_s)
+def _segment_intervals(t_s: np.ndarray, d: np.ndarray, sa: np.ndarray, sb: np.ndarray) -> np.ndarray:
+    """``detect_interval_s(t_s[a:b])`` of every segment, without a call per regular segment (``d``: diff of t_s)."""
     change = np.flatnonzero(d[1:] != d[:-1]) + 1  # d[i] differs from d[i - 1] (or is NaN)
     d0 = d[sa]
     # regular: every difference inside the segment equals its first one (what detect_interval_s
@@ -460,7 +476,7 @@ def reject_surfing(
     tr = _validated(df, use=used, what="surfing input")
     t_ns, names, blocks = tr.t_ns, tr.names, tr.starts
     n = len(df)
-    if n > 1:
+    if n > 1 and not used.all():  # (with every row used, the validation checked this already)
         back = np.diff(t_ns) <= 0
         back[blocks[1:] - 1] = False  # the first row of the next drifter
         if back.any():
@@ -473,17 +489,19 @@ def reject_surfing(
     e = df["easting"].to_numpy(dtype=float)
     n_ = df["northing"].to_numpy(dtype=float)
     t_s = (t_ns - (t_ns[0] if t_ns.size else 0)) / _NS
+    d_s = np.diff(t_s)  # shared by the interval of every segment and of every drifter
     R = frame_rotation(float(shore_normal_deg)) if onshore and shore_normal_deg is not None else None
     long_seg = (stops - starts) >= 2
     sa, sb = starts[long_seg], stops[long_seg]
     if sa.size:
         # per segment only its interval and the window sizes; the arithmetic runs over all
         # segments at once (a long record has hundreds: one call each cost 0.4 s at 1e6 rows)
-        dts = _segment_intervals(t_s, sa, sb)
+        dts = _segment_intervals(t_s, d_s, sa, sb)
         half = np.maximum(np.rint(window_s / (2.0 * dts)).astype(np.int64), 1)
         min_samples = np.ceil(min_duration_s / dts - 1e-9).astype(np.int64)
         margins = np.rint(margin_s / dts).astype(np.int64)
-        speed_all, surf = _segments_surf(e, n_, t_s, sa, sb, half, min_samples, margins, thr, R)
+        # the speed matters only above the threshold and in the events: exact there
+        speed_all, surf = _segments_surf(e, n_, t_s, sa, sb, half, min_samples, margins, thr, R, exact_speed=False)
     else:
         speed_all, surf = np.full(n, np.nan), np.zeros(n, bool)
 
@@ -554,7 +572,7 @@ def reject_surfing(
         good = A + np.flatnonzero(good_all[A:B])
         if good.size == 0:
             continue
-        dt = detect_interval_s(t_s[A:B]) if B - A > 1 else 1.0
+        dt = _interval_of_diffs(d_s[A : B - 1], scratch=False) if B - A > 1 else 1.0
         dt_ns = int(round(dt * _NS))
         k_all = np.rint((t_ns[A:B] - t_ns[A]) / dt_ns).astype(np.int64)
         max_missing = int(np.floor(max_gap_s / dt + 1e-9))
