@@ -149,3 +149,19 @@ def test_returns_frame_and_report_without_attrs(track):
     assert out.attrs == {}
     assert report["rows_out"] == 100 and report["interpolated"] == 2
     assert report["drifters"]["D1"]["gaps_filled"] == 1
+
+
+@pytest.mark.parametrize("unit", ["ns", "us", "ms"])
+@pytest.mark.parametrize("tz", ["UTC", "Australia/Perth", None])
+def test_times_of_any_unit_and_zone_come_out_utc_ns_on_the_grid(track, unit, tz):
+    """Real fixes keep their instant, filled slots get the grid time, whatever the input's unit and zone."""
+    df = track(60, drop=[10, 11, 30])
+    t_utc = df["time"]
+    t = t_utc.dt.as_unit(unit)
+    t = t.dt.tz_convert(tz) if tz else t.dt.tz_localize(None)
+    out = fill_gaps(df.assign(time=t), max_gap_s=10)[0]
+    assert str(out["time"].dtype) == "datetime64[ns, UTC]"
+    got = out["time"].array.asi8
+    want = t_utc.iloc[0].value + 1_000_000_000 * np.arange(60)
+    np.testing.assert_array_equal(got, want)
+    assert out["interpolated"].to_numpy().nonzero()[0].tolist() == [10, 11, 30]

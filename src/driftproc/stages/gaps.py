@@ -29,6 +29,7 @@ and to walk a table segment by segment (:func:`segment_bounds`).
 
 from __future__ import annotations
 
+import datetime
 import logging
 from dataclasses import dataclass
 from typing import Any
@@ -55,6 +56,7 @@ log = logging.getLogger(__name__)
 POSITION_COLUMNS = ("easting", "northing", "x", "y", "lat", "lon")
 
 _NS = 1_000_000_000
+_UTC_NS = pd.DatetimeTZDtype("ns", "UTC")
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -577,7 +579,8 @@ def fill_gaps(
         rel = tt - tt[0]
         dt_s = float(interval_s) if interval_s is not None else detect_interval_s(rel / _NS)
         dt_ns = int(round(dt_s * _NS))
-        k = np.rint(rel / dt_ns).astype(np.int64)
+        k = np.divide(rel, dt_ns)
+        k = np.rint(k, out=k).astype(np.int64)
         # two fixes in one slot: keep the one nearer the slot time
         off = k * dt_ns
         np.subtract(rel, off, out=off)
@@ -656,9 +659,15 @@ def fill_gaps(
             continue
         col = df[c]
         if c == "time":
-            t_out = t_ns[owner]
-            t_out[miss] = _cat(miss_t_parts, np.int64)
-            data[c] = pd.array(t_out.view("M8[ns]"), dtype=pd.DatetimeTZDtype("ns", "UTC"), copy=False)
+            t_miss = _cat(miss_t_parts, np.int64)
+            if col.dtype == _UTC_NS and col.dtype.tz is datetime.UTC:
+                t_arr = col.array.take(owner)  # already what the output holds: no conversion, no copy
+                t_arr.asi8[miss] = t_miss  # (a view of the new array's values)
+            else:
+                t_out = t_ns[owner]
+                t_out[miss] = t_miss
+                t_arr = pd.array(t_out.view("M8[ns]"), dtype=_UTC_NS)
+            data[c] = t_arr
             continue
         if c == "rejected":
             data[c] = np.zeros(n_out, bool)  # the rejected fixes are gone
