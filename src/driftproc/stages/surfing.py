@@ -552,9 +552,7 @@ def reject_surfing(
     new_seg = np.full(n, -1, np.int32)
     new_interp = interp_in & good_all
     pos_in = [df[c].to_numpy(dtype=float) for c in pos_cols]
-    new_pos = [np.array(p, dtype=float) for p in pos_in]  # non-surfing samples unchanged, bit for bit
-    for p in new_pos:
-        p[not_good] = np.nan
+    refills = []  # (rows, positions) of the holes refilled
     events = []
     per = {}
     for name, A, B in zip(names, blocks.tolist(), tr.stops.tolist()):
@@ -595,11 +593,20 @@ def reject_surfing(
         if refill.size:  # interpolate only the reopened holes that are short enough
             new_seg[refill] = i[inside].astype(np.int32)
             vals = np.column_stack([p[good] for p in pos_in])
-            filled = interpolate_slots(k_good, vals, k_other[inside], method=method, starts=s_, ends=e_)
-            for j, p in enumerate(new_pos):
-                p[refill] = filled[:, j]
+            refills.append((refill, interpolate_slots(k_good, vals, k_other[inside], method=method, starts=s_,
+                                                      ends=e_)))
             new_interp[refill] = True
         per[str(name)]["segments"] = int(s_.size)
+        del good, k_all, k_good, run, sr
+    # the per-row temporaries (~40 MB at 1e6 rows) go before the new position columns are made:
+    # those reuse their memory instead of faulting in fresh pages
+    n_outside = int(np.sum(seg_in < 0))
+    del t_s, d_s, speed_all, good_all, seg_in
+    new_pos = [np.array(p, dtype=float) for p in pos_in]  # non-surfing samples unchanged, bit for bit
+    for j, p in enumerate(new_pos):
+        p[not_good] = np.nan
+        for rows_, filled in refills:
+            p[rows_] = filled[:, j]
     new_cols = {"surfing": surf, **dict(zip(pos_cols, new_pos)), "segment": new_seg, "interpolated": new_interp}
     if df.columns.is_unique:
         # one new frame: the input's other columns shared, not copied (pandas copies on write);
@@ -629,7 +636,7 @@ def reject_surfing(
         "n_events": len(events),
         "surfing_samples": int(surf.sum()),
         "refilled_samples": int(np.sum(dropped_seg >= 0)),
-        "removed_samples": int(np.sum(new_seg < 0) - np.sum(seg_in < 0)),
+        "removed_samples": int(np.sum(new_seg < 0) - n_outside),
         "drifters": per,
     }
     return out, report
