@@ -120,3 +120,63 @@ def test_no_worker_on_one_core(monkeypatch):
     monkeypatch.delenv("DRIFTPROC_FIGURE_WORKER", raising=False)
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0}, raising=False)
     assert worker_wanted(1000) is False
+
+
+def _sum_into(path, arr, scale):
+    """A job: write ``sum(arr) * scale`` to ``path`` after scaling ``arr`` in place (needs a writable array)."""
+    arr *= scale
+    path.write_text(repr(float(arr.sum())))
+
+
+@pytest.mark.skipif(not CAN_FORK, reason="the worker forks (Linux)")
+@pytest.mark.parametrize("n", [1000, 400_000])  # 8 kB in the message; 3.2 MB through the shared file
+def test_arrays_reach_the_child_whole_and_writable(monkeypatch, tmp_path, n):
+    import numpy as np
+
+    monkeypatch.setattr(_figworker, "_warm", lambda: None)
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(size=n), rng.integers(0, 9, size=n + 3).astype(np.int32)
+    a0 = a.copy()
+    assert (a.nbytes >= _figworker.SHARED_MIN_BYTES) is (n > 1000)
+    with FigureWorker(timeout_s=60) as w:
+        assert w.submit([("a", _sum_into, (tmp_path / "a.txt", a, 2.0), {}),
+                         ("b", _sum_into, (tmp_path / "b.txt", b, 3), {})])
+        done = w.collect()
+    assert done == {"a": None, "b": None}
+    assert float((tmp_path / "a.txt").read_text()) == float((a * 2.0).sum())
+    assert float((tmp_path / "b.txt").read_text()) == float((b * 3).sum())
+    np.testing.assert_array_equal(a, a0)  # the child scaled its own copy
+
+
+def test_pack_leaves_array_memory_out_of_the_pickle(tmp_path):
+    import pickle
+
+    import numpy as np
+
+    x = np.arange(300_000, dtype=float)
+    data, raws = _figworker._pack([("x", print, (x[::1], x[:10]), {})])
+    assert len(data) < 2000 and sum(r.nbytes for r in raws) == x.nbytes + 80
+    fd, size, layout = _figworker._shared_file(raws)
+    try:
+        assert size >= x.nbytes and all(o % 64 == 0 for o, _ in layout)
+        got = [os.pread(fd, n, o) for o, n in layout]
+    finally:
+        os.close(fd)
+    jobs = pickle.loads(data, buffers=got)
+    np.testing.assert_array_equal(jobs[0][2][0], x)
+    np.testing.assert_array_equal(jobs[0][2][1], x[:10])
+
+
+@pytest.mark.skipif(not CAN_FORK, reason="the worker forks (Linux)")
+def test_no_shared_file_means_drawn_in_process(monkeypatch):
+    import numpy as np
+
+    monkeypatch.setattr(_figworker, "_warm", lambda: None)
+
+    def no_memory(raws):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(_figworker, "_shared_file", no_memory)
+    with FigureWorker(timeout_s=20) as w:
+        assert w.submit([("a.png", print, (np.zeros(1 << 18),), {})]) is False  # the caller draws
+        assert w.collect() == {}

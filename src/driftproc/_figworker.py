@@ -10,10 +10,16 @@ process 1.46-1.81 s, with the second import in a forked child 1.06-1.16 s (threa
 an import holds the GIL).
 
 Only where ``fork`` is safe (Linux and other POSIX systems; not macOS, where forking a process
-that uses the system frameworks is unsafe, nor Windows) and only for inputs small enough that
-a second copy of the figure's data costs little (:data:`MAX_INPUT_BYTES`); everywhere else the
-figures are drawn in the run's own process, as they are when the worker fails in any way (it
-never loses a figure: the parent draws what the child did not report as drawn).
+that uses the system frameworks is unsafe, nor Windows) and only for inputs up to
+:data:`MAX_INPUT_BYTES`; everywhere else the figures are drawn in the run's own process, as they
+are when the worker fails in any way (it never loses a figure: the parent draws what the child
+did not report as drawn).
+
+The figures' columns (:class:`~driftproc.plots.data.FigureData`, about 80 MB at 1e6 epochs) are
+not pickled into the pipe: :meth:`FigureWorker.submit` writes their memory once into an
+anonymous shared file (``memfd``) and hands the child its descriptor; the child maps it, and the
+arrays it unpickles are views of that mapping (:func:`_pack`, :func:`_shared_file`,
+:func:`_unpack`).  Measured at 1e6 epochs: 0.05 s in the run's process, nothing in the child.
 """
 
 from __future__ import annotations
@@ -29,10 +35,18 @@ log = logging.getLogger(__name__)
 
 __all__ = ["FigureWorker", "MAX_INPUT_BYTES", "worker_wanted"]
 
-#: inputs larger than this (bytes of raw logs, about 450,000 epochs of NMEA GGA+RMC) draw their
-#: figures in the run's process: at 1e6 epochs a second copy of the velocity table would add
-#: 0.2-0.3 GB to the run's memory, and the import the worker hides is a small part of the time
-MAX_INPUT_BYTES = 64 << 20
+#: jobs whose arrays hold at least this many bytes reach the child through a shared file
+SHARED_MIN_BYTES = 1 << 20
+#: alignment (bytes) of each array in the shared file
+_ALIGN = 64
+
+#: inputs larger than this (bytes of raw logs, about 7 M epochs of NMEA GGA+RMC) draw their figures
+#: in the run's process.  The worker's memory was measured up to 1e6 epochs (143 MB of logs): the
+#: child holds 62 MB while it waits; drawing, it and its fork hold about 140 MB each (the columns
+#: they read, mapped from the shared file, and the drawing's temporaries), when the run itself has
+#: come down to 560 MB from its 730 MB peak: the process tree peaks at 850 MB, against 730 MB for
+#: the run alone.  Both grow with the input; larger inputs were not measured.
+MAX_INPUT_BYTES = 1 << 30
 
 
 def worker_wanted(input_bytes: int) -> bool:
@@ -83,14 +97,86 @@ def _serve_jobs(conn) -> None:  # pragma: no cover - runs in the child
         conn.send(("warm-failed", repr(e)))
         return
     try:
-        jobs = conn.recv()
+        msg = conn.recv()
     except (EOFError, OSError):
         return  # the parent needs no figure after all
+    try:
+        jobs = _unpack(conn, msg)
+    except (EOFError, OSError):
+        return  # the parent gave up sending (it draws in-process)
+    except Exception as e:  # noqa: BLE001 - cannot read the jobs: the parent draws them all
+        conn.send(("unpack-failed", repr(e)))
+        return
     results = _run_jobs(jobs)
     try:
         conn.send(("done", results))
     except Exception:  # noqa: BLE001 - an unpicklable error: send its text
         conn.send(("done", _picklable(results)))
+
+
+def _pack(jobs) -> tuple[bytes, list[memoryview]]:
+    """The jobs pickled (protocol 5) with their arrays' memory left out: (pickle, the arrays' bytes).
+
+    The arrays are not copied (a contiguous numpy array's buffer is handed over as it is).
+    """
+    buffers: list[pickle.PickleBuffer] = []
+    data = pickle.dumps(jobs, protocol=5, buffer_callback=buffers.append)
+    return data, [b.raw() for b in buffers]
+
+
+def _shared_file(raws: list[memoryview]) -> tuple[int, int, list[tuple[int, int]]]:
+    """Write ``raws`` into an anonymous file (``memfd``; else an unlinked temporary file).
+
+    Returns its descriptor, its size and each buffer's (offset, length); offsets are multiples
+    of :data:`_ALIGN`.  Written with ``pwrite``, never mapped here: the pages count in no
+    process's RSS until the child maps and reads them.
+    """
+    layout, off = [], 0
+    for r in raws:
+        layout.append((off, r.nbytes))
+        off += -(-r.nbytes // _ALIGN) * _ALIGN
+    if hasattr(os, "memfd_create"):
+        fd = os.memfd_create("driftproc-figures", getattr(os, "MFD_CLOEXEC", 0))
+    else:  # pragma: no cover - Linux has memfd
+        import tempfile
+
+        f = tempfile.TemporaryFile()
+        fd = os.dup(f.fileno())
+        f.close()
+    try:
+        os.ftruncate(fd, max(off, 1))
+        for (o, n), r in zip(layout, raws):
+            done = 0
+            while done < n:  # one pwrite writes at most about 2 GB
+                done += os.pwrite(fd, r[done:], o + done)
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd, max(off, 1), layout
+
+
+def _unpack(conn, msg) -> list:
+    """The jobs of a message from :meth:`FigureWorker.submit` (receiving the shared file when there is one).
+
+    Arrays sent through a shared file are views of its private mapping (copy on write: a draw
+    that writes into an array changes only its own copy of those pages).
+    """
+    kind, data, extra = msg
+    if kind == "jobs":
+        return pickle.loads(data, buffers=extra)
+    if kind != "jobs-shared":
+        raise ValueError(f"unknown message {kind!r}")
+    import mmap
+    from multiprocessing import reduction
+
+    size, layout = extra
+    fd = reduction.recv_handle(conn)
+    try:
+        mm = mmap.mmap(fd, size, flags=mmap.MAP_PRIVATE, prot=mmap.PROT_READ | mmap.PROT_WRITE)
+    finally:
+        os.close(fd)
+    view = memoryview(mm)
+    return pickle.loads(data, buffers=[view[o:o + n] for o, n in layout])
 
 
 def _run_one(job) -> tuple[str, BaseException | None]:
@@ -178,10 +264,26 @@ class FigureWorker:
     def submit(self, jobs: list[tuple[str, Callable, tuple, dict[str, Any]]]) -> bool:
         """Send the child ``(name, draw, args, kwargs)`` jobs: it runs ``draw(*args, **kwargs)`` for each.
 
+        The jobs are pickled with protocol 5 and their arrays' memory sent apart: in the message
+        when they are small, else written once into an anonymous shared file (``memfd``) whose
+        descriptor goes to the child, which maps it: no pickled copy of the data in this process,
+        no second one in the child (a 1e6-epoch run's figure columns are about 80 MB).
+
         Returns False when the child cannot take them (the caller draws in-process).
         """
         try:
-            self._conn.send(jobs)
+            data, raws = _pack(jobs)
+            if sum(r.nbytes for r in raws) < SHARED_MIN_BYTES:
+                self._conn.send(("jobs", data, [bytearray(r) for r in raws]))
+            else:
+                from multiprocessing import reduction
+
+                fd, size, layout = _shared_file(raws)
+                try:
+                    self._conn.send(("jobs-shared", data, (size, layout)))
+                    reduction.send_handle(self._conn, fd, self._proc.pid)
+                finally:
+                    os.close(fd)
         except Exception as e:  # noqa: BLE001 - a dead child, or a job that cannot be pickled
             log.debug("figure worker could not take the job (%r); drawing in-process", e)
             return False
@@ -205,7 +307,7 @@ class FigureWorker:
             log.debug("figure worker failed (%r); drawing in-process", e)
             return {}
         if kind != "done":
-            log.debug("figure worker could not start matplotlib (%s); drawing in-process", payload)
+            log.debug("figure worker failed (%s: %s); drawing in-process", kind, payload)
             return {}
         return dict(payload)
 
