@@ -220,7 +220,8 @@ def test_a_long_record_is_drawn_with_its_extremes():
     fig = plot_timeseries(big, max_points=4000)
     speed = next(ln for ln in fig.axes[0].lines if ln.get_label() == "speed")
     y = np.asarray(speed.get_ydata(), float)
-    assert y.size < 4000 + 4 * 200 * 2 and np.nanmax(y) == 3.0
+    # thinned (4 points a quarter pixel, and the ends of 200 segments) and its highest sample kept
+    assert y.size < 4 * 4 * fig.bbox.width + 4 * 200 * 2 < len(big) and np.nanmax(y) == 3.0
     plt.close(fig)
 
 
@@ -318,3 +319,54 @@ def test_tiny_tables_still_draw(tmp_path, rows):
     save_trajectory_figure(df, tmp_path / "t.png")
     save_timeseries_figure(df, tmp_path / "s.png")
     assert (tmp_path / "t.png").stat().st_size > 1000 and (tmp_path / "s.png").stat().st_size > 1000
+
+
+def _ink(img: np.ndarray) -> np.ndarray:
+    """Pixels drawn on (any channel more than 64 levels below white)."""
+    return (255 - img).max(axis=2) > 64
+
+
+def _grow(mask: np.ndarray) -> np.ndarray:
+    """``mask`` and its 8 neighbours (one pixel around)."""
+    out = mask.copy()
+    out[1:] |= mask[:-1]
+    out[:-1] |= mask[1:]
+    both = out.copy()
+    both[:, 1:] |= out[:, :-1]
+    both[:, :-1] |= out[:, 1:]
+    return both
+
+
+def test_a_long_line_thinned_to_its_envelope_draws_the_pixels_of_the_whole_line():
+    """200,000 samples of noise, a random walk and gaps: thinned (about 4 points per bin of a quarter
+    pixel) against every sample drawn.  The same ink within one pixel either way (nothing lost,
+    nothing added), and the two images differ by less than one grey level on average; what does
+    differ is the antialiased fringe of the lines (the thinning the figure had before, 20,000
+    points, differed from the whole line by as much)."""
+    from driftproc.plots.data import FigureData
+
+    n = 200_000
+    rng = np.random.default_rng(5)
+    i = np.arange(n)
+    u = 0.3 * np.sin(i / 3000) + 0.1 * rng.normal(size=n)
+    u[rng.random(n) < 1e-4] = np.nan  # lone missing values break the line
+    v = np.cumsum(rng.normal(size=n)) * 0.002
+    seg = (i // 20000).astype(np.int32)
+    seg[i % 20000 > 19500] = -1  # gaps
+    cols = {"time": (i + 1_700_000_000) * 1_000_000_000, "u": u, "v": v, "speed": np.hypot(u, v), "segment": seg,
+            "edge": i % 20000 < 200, "surfing": i % 50000 < 100}
+    data = FigureData(columns=cols, codes=np.zeros(n, np.intp), names=("D1",))
+    imgs = []
+    for max_points in (20_000, n):
+        fig = plot_timeseries(data, max_points=max_points)
+        if max_points < n:
+            drawn = sum(len(ln.get_ydata()) for ln in fig.axes[0].lines)
+            assert drawn < 3 * 4 * 4 * fig.bbox.width + 1000  # thinned: 4 points a bin, 4 bins a pixel
+        fig.canvas.draw()
+        imgs.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].astype(int))
+        plt.close(fig)
+    thin, full = imgs
+    assert not (_ink(full) & ~_grow(_ink(thin))).any()  # every pixel the whole line inks, within a pixel
+    assert not (_ink(thin) & ~_grow(_ink(full))).any()
+    diff = np.abs(thin - full).max(axis=2)
+    assert diff.mean() < 1.0 and (diff > 64).mean() < 0.005

@@ -28,6 +28,10 @@ if TYPE_CHECKING:
 __all__ = ["event_spans", "plot_timeseries", "runs", "save_timeseries_figure", "thin_line"]
 
 
+#: width (pixels of the time axis) of the bins through whose envelope a long line is drawn (:func:`thin_line`)
+ENVELOPE_BIN_PX = 0.25
+
+
 def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Start and stop indices (stop exclusive) of the runs of true values in ``mask``.
 
@@ -64,14 +68,20 @@ def event_spans(mask: np.ndarray, t_ns: np.ndarray, *, min_width_ns: float = 0.0
     return lo, hi
 
 
-def thin_line(y: np.ndarray, brk: np.ndarray, *, max_points: int) -> tuple[np.ndarray, np.ndarray]:
+def thin_line(y: np.ndarray, brk: np.ndarray, *, max_points: int, t_ns: np.ndarray | None = None,
+              bin_ns: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """The rows of one line to draw, and where it breaks.
 
     A line is drawn through its finite values; it breaks at every missing value and every row
     with ``brk`` true (a new segment: never joined across a gap).  Up to ``max_points`` finite
-    values all are drawn; above, each unbroken piece is cut into chunks of ``k`` rows and each
-    chunk is drawn through its first, lowest, highest and last row: the envelope the eye sees
-    of a line denser than the pixels, with every extreme kept.
+    values all are drawn.  Above, each unbroken piece is cut into chunks and each chunk is
+    drawn through its first, lowest, highest and last row: the envelope the eye sees of a line
+    denser than the pixels, with every extreme kept.  The chunks are the piece's rows in each
+    interval ``[i * bin_ns, (i + 1) * bin_ns)`` of ``t_ns`` (ns, increasing along a piece) when
+    both are given: with ``bin_ns`` half a pixel of the time axis, what is drawn fills the same
+    pixels as the whole line (a chunk's first and last rows join it to its neighbours, and its
+    lowest and highest rows span the pixel column it lies in); else chunks of ``k`` rows, about
+    ``max_points / 4`` of them.
 
     Returns
     -------
@@ -87,6 +97,9 @@ def thin_line(y: np.ndarray, brk: np.ndarray, *, max_points: int) -> tuple[np.nd
     >>> rows, starts = thin_line(np.r_[0.0, 9, 1, 2, 3, -9, 4, 5, 6], np.zeros(9, bool), max_points=4)
     >>> rows.tolist(), starts.astype(int).tolist()
     ([0, 1, 5, 8], [1, 0, 0, 0])
+    >>> t = np.arange(9) * 10
+    >>> thin_line(np.r_[0.0, 9, 1, 2, 3, -9, 4, 5, 6], np.zeros(9, bool), max_points=4, t_ns=t, bin_ns=45)[0].tolist()
+    [0, 1, 4, 5, 8]
     """
     y = np.asarray(y, dtype=float)
     rows = np.flatnonzero(np.isfinite(y))
@@ -97,17 +110,26 @@ def thin_line(y: np.ndarray, brk: np.ndarray, *, max_points: int) -> tuple[np.nd
     starts[0] = True
     if rows.size <= max_points:
         return rows, starts
-    k = int(np.ceil(4 * rows.size / max_points))
     yv = y[rows]
-    piece = np.cumsum(starts) - 1
-    pos = np.arange(rows.size) - np.flatnonzero(starts)[piece]  # position inside its piece
-    cs = np.flatnonzero(starts | (pos % k == 0))  # chunk starts
-    chunk = np.cumsum(starts | (pos % k == 0)) - 1
-    idx = np.arange(rows.size)
-    amin = np.minimum.reduceat(np.where(yv == np.minimum.reduceat(yv, cs)[chunk], idx, rows.size), cs)
-    amax = np.minimum.reduceat(np.where(yv == np.maximum.reduceat(yv, cs)[chunk], idx, rows.size), cs)
+    if t_ns is not None and bin_ns > 0:  # chunks: the rows of a piece in one time bin
+        b = np.asarray(t_ns, dtype=np.int64)[rows] // max(int(bin_ns), 1)
+        new = starts.copy()
+        new[1:] |= b[1:] != b[:-1]
+        del b
+    else:  # chunks of k rows of a piece
+        k = int(np.ceil(4 * rows.size / max_points))
+        piece = np.cumsum(starts) - 1
+        pos = np.arange(rows.size) - np.flatnonzero(starts)[piece]  # position inside its piece
+        new = starts | (pos % k == 0)
+        del piece, pos
+    cs = np.flatnonzero(new)  # chunk starts
+    ce = np.r_[cs[1:], rows.size]  # chunk ends (exclusive)
+    size = ce - cs
     keep = np.zeros(rows.size, bool)
-    keep[cs] = keep[np.r_[cs[1:] - 1, rows.size - 1]] = keep[amin] = keep[amax] = True
+    keep[cs] = keep[ce - 1] = True
+    for ext in (np.minimum, np.maximum):  # a chunk's first row at its lowest (highest) value
+        at = np.flatnonzero(yv == np.repeat(ext.reduceat(yv, cs), size))
+        keep[at[np.searchsorted(at, cs)]] = True
     kept = np.flatnonzero(keep)
     return rows[kept], starts[kept]
 
@@ -164,11 +186,13 @@ def plot_timeseries(
     title : str, optional
         Figure title.
     max_points : int, default 20000
-        A longer line is drawn through the first, lowest, highest and last
-        sample of each stretch of samples (:func:`thin_line`: about this many
-        points; a panel is about 900 pixels wide).  Surfing events and filter
-        edge zones come from every sample, and one narrower than a pixel is
-        drawn a pixel wide.
+        A line of more finite samples is drawn through the first, lowest,
+        highest and last sample of each half pixel of the time axis in each
+        segment (:func:`thin_line`; at most about 8 points a pixel column: the
+        panel is about 1,000 pixels wide), which fills the pixels the whole
+        line fills (tests/plots/test_figures.py compares the two images).
+        Surfing events and filter edge zones come from every sample, and one
+        narrower than a pixel is drawn a pixel wide.
 
     Returns
     -------
@@ -203,9 +227,17 @@ def plot_timeseries(
     seg_all = data["segment"] if "segment" in data else np.zeros(len(data), np.int32)
     cols = {c: data[c] for c in ("speed", c1, c2) if c in data}
     flags = {c: data[c] for c in ("edge", "surfing") if c in data}
-    lo, hi = np.iinfo(np.int64).max, np.iinfo(np.int64).min
+    drifter_rows = _drifter_rows(codes, n)
+    lo, hi = np.iinfo(np.int64).max, np.iinfo(np.int64).min  # the time axis: first to last sample
+    for rows in drifter_rows:
+        t_ns = t_all[rows]
+        if t_ns.size:
+            lo, hi = min(lo, int(t_ns[0])), max(hi, int(t_ns[-1]))
+    # a long line is drawn through its envelope in bins of half a pixel of the time axis (the axes
+    # are never wider than the figure: its width gives an upper bound of the bin)
+    bin_ns = ENVELOPE_BIN_PX * (hi - lo) / max(fig.bbox.width, 1.0) if hi > lo else 0.0
     events: list[tuple[np.ndarray, list[tuple[np.ndarray, str, float]]]] = []
-    for ax, name, rows in zip(axes, names, _drifter_rows(codes, n)):
+    for ax, name, rows in zip(axes, names, drifter_rows):
         t_ns, seg = t_all[rows], seg_all[rows]
         t = t_ns.view("M8[ns]")
         brk = np.r_[True, seg[1:] != seg[:-1]] | (seg < 0)  # never join across a gap
@@ -214,12 +246,10 @@ def plot_timeseries(
         for col, colour, lw, label, z in (("speed", "0.15", 1.1, "speed", 3), (c1, "tab:blue", 0.9, l1, 2),
                                           (c2, "tab:orange", 0.9, l2, 2)):
             y = np.where(ok, cols[col][rows], np.nan) if col in cols else np.full(t.size, np.nan)
-            ax.plot(*_broken(t, y, *thin_line(y, brk, max_points=max_points)), color=colour, lw=lw, label=label,
-                    zorder=z)
+            drawn = thin_line(y, brk, max_points=max_points, t_ns=t_ns, bin_ns=bin_ns)
+            ax.plot(*_broken(t, y, *drawn), color=colour, lw=lw, label=label, zorder=z)
         events.append((t_ns, [(flags[c][rows], colour, alpha) for c, colour, alpha in
                               (("edge", "0.5", 0.18), ("surfing", "tab:red", 0.28)) if c in flags]))
-        if t_ns.size:
-            lo, hi = min(lo, int(t_ns[0])), max(hi, int(t_ns[-1]))
         ax.set_ylabel(f"{name}\n(m s\u207b\u00b9)", fontsize=9)  # Unicode: mathtext's parser costs 0.1 s
         ax.grid(True, lw=0.3, alpha=0.5)
     if lo > hi:
