@@ -370,3 +370,15 @@ def test_a_long_line_thinned_to_its_envelope_draws_the_pixels_of_the_whole_line(
     assert not (_ink(thin) & ~_grow(_ink(full))).any()
     diff = np.abs(thin - full).max(axis=2)
     assert diff.mean() < 1.0 and (diff > 64).mean() < 0.005
+
+
+def test_first_and_last_rows_of_each_drifter_as_unique_finds_them():
+    from driftproc.plots.trajectory import _first_last
+
+    rng = np.random.default_rng(6)
+    for codes in (np.repeat([3, 0, 2], [5, 1, 7]), rng.integers(0, 5, 300), np.array([1])):
+        present, first, last = _first_last(codes)
+        want, want_first = np.unique(codes, return_index=True)
+        np.testing.assert_array_equal(present, want)
+        np.testing.assert_array_equal(first, want_first)
+        np.testing.assert_array_equal(last, codes.size - 1 - np.unique(codes[::-1], return_index=True)[1])

@@ -111,8 +111,9 @@ def _spike_positions(data: FigureData, fr: dict):
     return _positions(data, fr, raw=True, rows=np.flatnonzero(spikes))
 
 
-#: line pieces drawn at most: the figure is about 900 pixels wide, and the track is first thinned
-#: to half-pixel steps along its path (1e6 samples would cost seconds and 100 MB in matplotlib)
+#: line pieces drawn at most (and one a run more): the figure is about 900 pixels wide, and the
+#: track is drawn in half-pixel steps along its path, or longer ones where that would be more
+#: (1e6 samples would cost seconds and 100 MB in matplotlib)
 MAX_LINE_PIECES = 50_000
 
 
@@ -150,38 +151,51 @@ def _track_pieces(x: np.ndarray, y: np.ndarray, same: np.ndarray, *, step: float
 
     Each run of joined rows (``same[j]``: row ``j`` joins row ``j - 1``) is drawn through its
     first and last rows and every row where its path length since the run's start crosses a
-    multiple of ``step`` (m; half a pixel: finer detail does not show); if that still leaves
-    more than ``max_pieces`` pieces, through every k-th of those (:func:`_line_pieces`).  A
-    piece never crosses a break.
+    multiple of ``step`` (m; half a pixel: finer detail does not show).  If the tracks' whole
+    path is longer than ``max_pieces`` steps, the step is lengthened to that path divided by
+    ``max_pieces`` (each run then has at most one piece more than its share).  A piece never
+    crosses a break.
 
     >>> x = np.array([0.0, 0.1, 0.2, 0.6, 0.7, 1.2, 9.0, 9.1])
     >>> same = np.array([0, 1, 1, 1, 1, 1, 0, 1], bool)
     >>> a, b = _track_pieces(x, np.zeros(8), same, step=0.5, max_pieces=10)
     >>> a.tolist(), b.tolist()
     ([0, 3, 6], [3, 5, 7])
+    >>> a, b = _track_pieces(x, np.zeros(8), same, step=0.1, max_pieces=2)  # steps of (1.2 + 0.1) / 2
+    >>> a.tolist(), b.tolist()
+    ([0, 4, 6], [4, 5, 7])
     """
     n = same.size
-    if step > 0 and n > 1:
-        s = np.empty(n)  # path length since the run's first row (lean: 1e6 rows are 8 MB an array)
-        s[0] = 0.0
-        d = np.hypot(np.diff(x), np.diff(y))
-        d[~same[1:]] = 0.0
-        np.cumsum(d, out=s[1:])
-        del d
-        first = np.flatnonzero(~same)
-        s -= np.repeat(s[first], np.diff(np.r_[first, n]))
-        np.floor(s / step, out=s)  # the step each row is in
-        keep = ~same
-        keep[:-1] |= keep[1:]  # a run's last row
-        keep[-1] = True
-        keep[1:] |= s[1:] != s[:-1]
-        rows = np.flatnonzero(keep)
-    else:
-        rows = np.arange(n)
+    if not (step > 0 and n > 1):
+        return _line_pieces(same, max_pieces=max_pieces)
+    # path length since the run's first row (lean: 1e6 rows are 8 MB an array; sqrt of squares,
+    # not hypot, which is 5x slower and exact to the last bit where a pixel does not need it)
+    s = np.empty(n)
+    s[0] = 0.0
+    d = np.diff(x)
+    d *= d
+    dy = np.diff(y)
+    dy *= dy
+    d += dy
+    del dy
+    np.sqrt(d, out=d)
+    np.copyto(d, 0.0, where=~same[1:])  # no length across a break (nor NaN from a missing fix)
+    np.cumsum(d, out=s[1:])
+    del d
+    step = max(float(step), float(s[-1]) / max(int(max_pieces), 1))
+    first = np.flatnonzero(~same)
+    s -= np.repeat(s[first], np.diff(np.r_[first, n]))
+    s /= step
+    np.floor(s, out=s)  # the step each row is in
+    keep = ~same
+    keep[:-1] |= keep[1:]  # a run's last row
+    keep[-1] = True
+    keep[1:] |= s[1:] != s[:-1]
+    rows = np.flatnonzero(keep)
     # a kept row joins the kept row before it exactly when it joins its own predecessor: every
     # run's first row is kept
-    a, b = _line_pieces(same[rows], max_pieces=max_pieces)
-    return rows[a], rows[b]
+    j = np.flatnonzero(same[rows])
+    return rows[j - 1], rows[j]
 
 
 def _colour_index(cmap, norm, values: np.ndarray) -> np.ndarray:
@@ -278,8 +292,8 @@ def plot_trajectories(
         Axes title.
     max_points : int, default 50000
         At most this many line pieces are drawn.  Tracks are drawn through
-        half-pixel steps along their path (finer detail does not show), and
-        through every k-th of those if that is still more.
+        half-pixel steps along their path (finer detail does not show), or
+        in steps of their whole path divided by this where that is longer.
 
     Returns
     -------
@@ -335,10 +349,8 @@ def plot_trajectories(
                Line2D([], [], ls="", marker="s", ms=5, mfc="k", mec="k", label="end")]
     # start and end of each drifter's track
     rows = np.flatnonzero(ok)
-    c_ok = codes[rows]
-    present, first = np.unique(c_ok, return_index=True)
-    last = rows[c_ok.size - 1 - np.unique(c_ok[::-1], return_index=True)[1]]
-    first = rows[first]
+    present, first, last = _first_last(codes[rows])
+    first, last = rows[first], rows[last]
     if first.size:
         ax.plot(X[first], Y[first], "o", ls="", ms=6, mfc="white", mec="k", zorder=5)
         ax.plot(X[last], Y[last], "s", ls="", ms=5, mfc="k", mec="k", zorder=5)
@@ -391,6 +403,25 @@ def plot_trajectories(
         ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=len(handles),
                   fontsize=8, frameon=False)
     return fig
+
+
+def _first_last(codes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The codes present (sorted), and the position of each one's first and last occurrence.
+
+    As ``np.unique(codes, return_index=True)`` (and on the reversed codes), but sorting only
+    the runs of equal codes (one a drifter in a velocity table), not every row.
+
+    >>> [v.tolist() for v in _first_last(np.array([2, 2, 0, 0, 2, 1]))]
+    [[0, 1, 2], [2, 5, 0], [3, 5, 4]]
+    """
+    if not codes.size:
+        return codes[:0], np.zeros(0, np.intp), np.zeros(0, np.intp)
+    starts = np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]])
+    ends = np.r_[starts[1:] - 1, codes.size - 1]
+    run_codes = codes[starts]
+    present, i_first = np.unique(run_codes, return_index=True)
+    i_last = run_codes.size - 1 - np.unique(run_codes[::-1], return_index=True)[1]
+    return present, starts[i_first], ends[i_last]
 
 
 def _beyond_view(xy, X, Y, pad: float = 0.05) -> int:
