@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from driftproc._background import import_in_background
 from driftproc.errors import ConfigError, DriftprocError, RunFailed
 from driftproc.stages.registry import STAGES, processing_stages
 from driftproc.stages.registry import stage as stage_spec
@@ -125,7 +126,6 @@ def resolve_config(config: dict | str | os.PathLike | None, source: str | None =
         or a bad ingest setting.
     """
     from driftproc.config import check_keys, load_config, rename_deprecated_keys
-    from driftproc.stages.chain import stage_parameters
     from driftproc.stages.ingest import IngestConfig
 
     if config is None or isinstance(config, dict):
@@ -139,7 +139,10 @@ def resolve_config(config: dict | str | os.PathLike | None, source: str | None =
             raise ConfigError(f"{src}: [{name}] must be a table")
         out[name] = rename_deprecated_keys(dict(t), name, source=src)
     for name in processing_stages():
-        check_keys(out[name], stage_parameters(name), name, source=src)
+        if out[name]:  # an empty table has no key to check (the check imports the stage, and pandas)
+            from driftproc.stages.chain import stage_parameters
+
+            check_keys(out[name], stage_parameters(name), name, source=src)
     out["ingest"] = IngestConfig.from_dict(out["ingest"], source=src)
     return out, src
 
@@ -362,6 +365,9 @@ def run_deployment(
     # the worker starts before the config is read: reading it imports the stages (and pandas),
     # which the worker does not need
     worker = _start_figure_worker(paths) if figure and figure_worker else None
+    # pandas and the stages (0.4-0.5 s of imports) load on a second core while the logs are read
+    # (the ingest does not use them); the first stage waits for them if they are not loaded yet
+    importer = import_in_background(_STAGE_MODULES)
     try:
         try:
             tables, source = resolve_config(config, config_source)
@@ -379,6 +385,13 @@ def run_deployment(
     finally:
         if worker is not None:
             worker.close()
+        if importer is not None:
+            importer.join()
+
+
+#: what the processing stages import (their modules first import pandas)
+_STAGE_MODULES = ("pandas", "driftproc.stages.chain",
+                  *(s.function.split(":")[0] for s in STAGES if s.requires is not None), "pyarrow.parquet")
 
 
 def _start_figure_worker(paths: list[str]):
@@ -402,7 +415,6 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
          keep_frames, step, worker) -> RunResult:
     from driftproc._memory import release_free_memory
     from driftproc.io.stagefile import atomic_write, sha256_file, write_stage
-    from driftproc.stages.chain import apply_stage
 
     # ingest first: nothing but the marker is written before the logs proved usable
     ingest = stage_spec("ingest")
@@ -427,15 +439,19 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
     log.info("%s", stage_text["ingest"])
     step("ingest")
 
+    from driftproc.stages.chain import apply_stage  # imports pandas (loaded meanwhile by `importer`)
+
     written: list[Path] = []
     # Stage files are written by one background thread while the next stage computes (pyarrow
     # releases the GIL); each write is atomic, and leaving the pool waits for pending ones.
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="driftproc-write")
     pending: list[tuple[str, Path, Future]] = []
 
-    def _write(df_, path_, meta_, ins):
+    def _write(df_, path_, meta_, ins, last=False):
         write_stage(df_, path_, meta=meta_, overwrite=overwrite, inputs=ins)
-        return {"path": str(path_), "sha256": sha256_file(path_)}
+        # the next stage's history names this file by its hash; the last file has no reader
+        # (hashing 60 MB at 1e6 epochs: 0.13 s)
+        return None if last else {"path": str(path_), "sha256": sha256_file(path_)}
 
     def _wait(name: str, path: Path, fut: Future):
         try:
@@ -481,7 +497,8 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
             log.info("%s", stage_text[name])
             if keep_stages or name == processing_stages()[-1]:
                 p = out / spec.file
-                pending.append((name, p, pool.submit(_write, df, p, meta, [])))
+                last = name == processing_stages()[-1]
+                pending.append((name, p, pool.submit(_write, df, p, meta, [], last)))
             release_free_memory()  # the previous stage's table is gone: give its pages back
             step(name)
         summary = _summary(paths, out, res, ing_sum, reports, frames["velocity"], meta, keep_stages)
