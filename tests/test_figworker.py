@@ -180,3 +180,26 @@ def test_no_shared_file_means_drawn_in_process(monkeypatch):
     with FigureWorker(timeout_s=20) as w:
         assert w.submit([("a.png", print, (np.zeros(1 << 18),), {})]) is False  # the caller draws
         assert w.collect() == {}
+
+
+@pytest.mark.skipif(not CAN_FORK, reason="the worker forks (Linux)")
+@pytest.mark.parametrize("told", [True, False])
+def test_a_deferred_worker_warms_when_told_or_when_sent_the_jobs(monkeypatch, tmp_path, told):
+    import time
+    from pathlib import Path
+
+    mark = tmp_path / "warmed"
+    monkeypatch.setattr(_figworker, "_warm", lambda: mark.write_text("yes"))
+    with FigureWorker(timeout_s=60, warm_at_start=False) as w:
+        time.sleep(0.3)
+        assert not mark.exists()  # not before it is told
+        if told:
+            w.warm()
+            for _ in range(100):
+                if mark.exists():
+                    break
+                time.sleep(0.05)
+            assert mark.exists()
+        assert w.submit([("a", Path.write_text, (tmp_path / "a.txt", "drawn"), {})])
+        assert w.collect() == {"a": None}
+    assert mark.exists() and (tmp_path / "a.txt").read_text() == "drawn"

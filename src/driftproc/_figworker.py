@@ -83,21 +83,28 @@ def _warm() -> None:
     plt.close(fig)
 
 
-def _serve(conn) -> None:  # pragma: no cover - runs in the child (tests check its effects)
+def _serve(conn, warm_at_start: bool = True) -> None:  # pragma: no cover - runs in the child
     try:
-        _serve_jobs(conn)
+        _serve_jobs(conn, warm_at_start)
     except KeyboardInterrupt:  # Ctrl-C reaches the whole process group: the parent reports it
         pass
 
 
-def _serve_jobs(conn) -> None:  # pragma: no cover - runs in the child
+def _serve_jobs(conn, warm_at_start: bool = True) -> None:  # pragma: no cover - runs in the child
+    msg = None
+    if not warm_at_start:  # wait for the word (FigureWorker.warm), or for the jobs themselves
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return
     try:
         _warm()
     except Exception as e:  # noqa: BLE001 - reported to the parent, which draws in-process
         conn.send(("warm-failed", repr(e)))
         return
     try:
-        msg = conn.recv()
+        while msg is None or msg[0] == "warm":
+            msg = conn.recv()
     except (EOFError, OSError):
         return  # the parent needs no figure after all
     try:
@@ -243,9 +250,13 @@ class FigureWorker:
     ----------
     timeout_s : float
         How long :meth:`collect` waits for the child's answer before drawing in-process.
+    warm_at_start : bool
+        Import matplotlib in the child at once (default), or only when told (:meth:`warm`) or
+        sent the jobs: on a large input the ingest keeps both cores busy, and the import is
+        better made during the single-threaded stages that follow it.
     """
 
-    def __init__(self, timeout_s: float = 600.0):
+    def __init__(self, timeout_s: float = 600.0, *, warm_at_start: bool = True):
         import multiprocessing
 
         for stream in (sys.stdout, sys.stderr):  # else text buffered now would be written twice
@@ -255,11 +266,19 @@ class FigureWorker:
                 pass
         ctx = multiprocessing.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child,), daemon=True, name="driftproc-figures")
+        self._proc = ctx.Process(target=_serve, args=(child, bool(warm_at_start)), daemon=True,
+                                 name="driftproc-figures")
         self._proc.start()
         child.close()
         self._sent = False
         self.timeout_s = float(timeout_s)
+
+    def warm(self) -> None:
+        """Tell a child started with ``warm_at_start=False`` to import matplotlib now (else nothing)."""
+        try:
+            self._conn.send(("warm", None, None))
+        except (OSError, ValueError) as e:  # a dead child: submit will say so
+            log.debug("figure worker: %r", e)
 
     def submit(self, jobs: list[tuple[str, Callable, tuple, dict[str, Any]]]) -> bool:
         """Send the child ``(name, draw, args, kwargs)`` jobs: it runs ``draw(*args, **kwargs)`` for each.
