@@ -14,6 +14,9 @@ Each size runs in a fresh child process, which times
   (a fresh process pays import + first call; the run's figure worker pays the import while
   the chain runs);
 * then ``--repeat`` **warm** calls of each, median and range,
+* then both at once through a warm figure worker (:mod:`driftproc._figworker`, Linux), as ``run``
+  draws them: the time ``submit`` takes here (the columns go through a shared file), the time
+  until both are drawn, and the worker processes' peak RSS,
 
 as wall and CPU time (user + sys of the process), with the extra peak memory of a call over
 the memory held before it (RSS sampled every 2 ms, after ``malloc_trim``) and the PNG's size.
@@ -126,7 +129,13 @@ def timed(fn):
 
 
 def child(folder: Path, repeat: int) -> dict:
-    """Run in a fresh process: the first call of each figure, then the warm repeats."""
+    """Run in a fresh process: the first call of each figure, then the warm repeats, then the worker."""
+    worker = None
+    if _can_fork():  # forked first, as run forks it: before the tables (and pandas) are loaded
+        from driftproc._figworker import FigureWorker
+
+        worker = FigureWorker()
+        time.sleep(3.0)  # its import of matplotlib, before anything here is timed
     velocity, kwargs = figure_arguments(folder)
     tmp = Path(tempfile.mkdtemp(prefix="bench_figures_"))
     res: dict = {"rows": len(velocity), "columns": velocity.shape[1]}
@@ -154,8 +163,75 @@ def child(folder: Path, repeat: int) -> dict:
     for name in ("trajectory", "timeseries"):
         res[name]["png_kb"] = (tmp / f"{name}.png").stat().st_size / 1e3
         (tmp / f"{name}.png").unlink()
+    res["worker"] = worker_timing(worker, velocity, kwargs, tmp) if worker is not None else None
+    for p in tmp.iterdir():
+        p.unlink()
     tmp.rmdir()
     return res
+
+
+def _can_fork() -> bool:
+    return hasattr(os, "fork") and sys.platform.startswith("linux") and len(os.sched_getaffinity(0)) >= 2
+
+
+def worker_timing(worker, velocity, kwargs: dict, tmp: Path) -> dict:
+    """Both figures through a warm :class:`~driftproc._figworker.FigureWorker`, as ``run`` sends them.
+
+    The jobs are sent (the figure columns, through the worker's shared file) and the answer
+    awaited: wall and CPU of this process for ``submit``, wall until ``collect`` returns, and the
+    peak summed RSS of the worker's processes while they draw (sampled every 10 ms from ``/proc``).
+    """
+    from driftproc.plots.data import figure_data
+    from driftproc.plots.timeseries import save_timeseries_figure
+    from driftproc.plots.trajectory import save_trajectory_figure
+
+    kw = {k: dict(v) for k, v in kwargs.items()}
+    data = figure_data(velocity, surfing=kw["trajectory"].pop("surfing"))
+    jobs = [("trajectory.png", save_trajectory_figure, (data, tmp / "w_trajectory.png"), kw["trajectory"]),
+            ("timeseries.png", save_timeseries_figure, (data, tmp / "w_timeseries.png"), kw["timeseries"])]
+    with worker as w:
+        pids = [w._proc.pid]
+        peak = [0.0]
+        stop = threading.Event()
+
+        def watch():
+            while not stop.wait(0.01):
+                total = 0
+                for pid in set(pids) | _children(pids[0]):
+                    try:
+                        with open(f"/proc/{pid}/statm") as f:
+                            total += int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+                    except OSError:
+                        pass
+                peak[0] = max(peak[0], total / 1e6)
+
+        t = threading.Thread(target=watch, daemon=True)
+        t.start()
+        c, t0 = time.process_time(), time.perf_counter()
+        sent = w.submit(jobs)
+        t_submit, c_submit = time.perf_counter() - t0, time.process_time() - c
+        done = w.collect()
+        t_all = time.perf_counter() - t0
+        stop.set()
+        t.join()
+    assert sent and done == {"trajectory.png": None, "timeseries.png": None}, done
+    return {"submit": (t_submit, c_submit), "both": t_all, "peak_mb": peak[0]}
+
+
+def _children(pid: int) -> set[int]:
+    """The descendants of ``pid`` (Linux ``/proc``)."""
+    out: set[int] = set()
+    todo = [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            with open(f"/proc/{p}/task/{p}/children") as f:
+                kids = [int(x) for x in f.read().split()]
+        except OSError:
+            kids = []
+        out.update(kids)
+        todo.extend(kids)
+    return out
 
 
 def main(argv=None) -> int:
@@ -184,6 +260,11 @@ def main(argv=None) -> int:
                   f"+{f[2]:4.0f} MB peak | warm x{len(w)}: wall {statistics.median(wall):5.2f} s "
                   f"({min(wall):.2f}-{max(wall):.2f}), CPU {statistics.median(cpu):5.2f} s, +{mem:4.0f} MB peak"
                   f" | PNG {r[name]['png_kb']:.0f} kB")
+        if r.get("worker"):
+            wk = r["worker"]
+            print(f"  both through the warm figure worker: submit wall {wk['submit'][0]:.3f} s, CPU "
+                  f"{wk['submit'][1]:.3f} s here; both drawn (submit to collect) {wk['both']:.2f} s; "
+                  f"worker processes' peak RSS {wk['peak_mb']:.0f} MB")
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 
