@@ -190,7 +190,7 @@ def test_a_deferred_worker_warms_when_told_or_when_sent_the_jobs(monkeypatch, tm
 
     mark = tmp_path / "warmed"
     monkeypatch.setattr(_figworker, "_warm", lambda: mark.write_text("yes"))
-    with FigureWorker(timeout_s=60, warm_at_start=False) as w:
+    with FigureWorker(timeout_s=60, warm_now=False) as w:
         time.sleep(0.3)
         assert not mark.exists()  # not before it is told
         if told:
@@ -200,6 +200,23 @@ def test_a_deferred_worker_warms_when_told_or_when_sent_the_jobs(monkeypatch, tm
                     break
                 time.sleep(0.05)
             assert mark.exists()
+            w.warm()  # once is enough: a second word is not sent
         assert w.submit([("a", Path.write_text, (tmp_path / "a.txt", "drawn"), {})])
+        w.warm()  # too late: nothing to do
         assert w.collect() == {"a": None}
     assert mark.exists() and (tmp_path / "a.txt").read_text() == "drawn"
+    w.warm()  # a closed worker ignores it
+
+
+@pytest.mark.skipif(not CAN_FORK, reason="the worker forks (Linux)")
+def test_a_dead_deferred_worker_ignores_the_word_and_answers_nothing(monkeypatch):
+    monkeypatch.setattr(_figworker, "_warm", lambda: None)
+    w = FigureWorker(timeout_s=20, warm_now=False)
+    try:
+        w._proc.kill()
+        w._proc.join(5)
+        w.warm()
+        w.submit([("a.png", print, (), {})])
+        assert w.collect() == {}
+    finally:
+        w.close()

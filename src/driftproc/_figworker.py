@@ -83,16 +83,16 @@ def _warm() -> None:
     plt.close(fig)
 
 
-def _serve(conn, warm_at_start: bool = True) -> None:  # pragma: no cover - runs in the child
+def _serve(conn, warm_now: bool = True) -> None:  # pragma: no cover - runs in the child
     try:
-        _serve_jobs(conn, warm_at_start)
+        _serve_jobs(conn, warm_now)
     except KeyboardInterrupt:  # Ctrl-C reaches the whole process group: the parent reports it
         pass
 
 
-def _serve_jobs(conn, warm_at_start: bool = True) -> None:  # pragma: no cover - runs in the child
+def _serve_jobs(conn, warm_now: bool = True) -> None:  # pragma: no cover - runs in the child
     msg = None
-    if not warm_at_start:  # wait for the word (FigureWorker.warm), or for the jobs themselves
+    if not warm_now:  # wait for the word (FigureWorker.warm), or for the jobs themselves
         try:
             msg = conn.recv()
         except (EOFError, OSError):
@@ -250,13 +250,13 @@ class FigureWorker:
     ----------
     timeout_s : float
         How long :meth:`collect` waits for the child's answer before drawing in-process.
-    warm_at_start : bool
+    warm_now : bool
         Import matplotlib in the child at once (default), or only when told (:meth:`warm`) or
         sent the jobs: on a large input the ingest keeps both cores busy, and the import is
         better made during the single-threaded stages that follow it.
     """
 
-    def __init__(self, timeout_s: float = 600.0, *, warm_at_start: bool = True):
+    def __init__(self, timeout_s: float = 600.0, *, warm_now: bool = True):
         import multiprocessing
 
         for stream in (sys.stdout, sys.stderr):  # else text buffered now would be written twice
@@ -266,18 +266,26 @@ class FigureWorker:
                 pass
         ctx = multiprocessing.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, bool(warm_at_start)), daemon=True,
+        self._proc = ctx.Process(target=_serve, args=(child, bool(warm_now)), daemon=True,
                                  name="driftproc-figures")
         self._proc.start()
         child.close()
         self._sent = False
+        self._warm_told = bool(warm_now)  # a child that warms at once needs no word
         self.timeout_s = float(timeout_s)
 
     def warm(self) -> None:
-        """Tell a child started with ``warm_at_start=False`` to import matplotlib now (else nothing)."""
+        """Tell a child started with ``warm_now=False`` to import matplotlib now.
+
+        Only the first call sends the word; a child that warmed at once, has its jobs already
+        or is closed or dead is not troubled (a dead one is found out by :meth:`submit`).
+        """
+        if self._warm_told:
+            return
+        self._warm_told = True
         try:
             self._conn.send(("warm", None, None))
-        except (OSError, ValueError) as e:  # a dead child: submit will say so
+        except (OSError, ValueError) as e:
             log.debug("figure worker: %r", e)
 
     def submit(self, jobs: list[tuple[str, Callable, tuple, dict[str, Any]]]) -> bool:
@@ -306,7 +314,7 @@ class FigureWorker:
         except Exception as e:  # noqa: BLE001 - a dead child, or a job that cannot be pickled
             log.debug("figure worker could not take the job (%r); drawing in-process", e)
             return False
-        self._sent = True
+        self._sent = self._warm_told = True
         return True
 
     def collect(self) -> dict[str, BaseException | None]:
