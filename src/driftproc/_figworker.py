@@ -33,7 +33,7 @@ from typing import Any
 
 log = logging.getLogger(__name__)
 
-__all__ = ["FigureWorker", "MAX_INPUT_BYTES", "worker_wanted"]
+__all__ = ["FigureWorker", "MAX_INPUT_BYTES", "WARM_NOW_MAX_BYTES", "worker_wanted"]
 
 #: jobs whose arrays hold at least this many bytes reach the child through a shared file
 SHARED_MIN_BYTES = 1 << 20
@@ -47,6 +47,15 @@ _ALIGN = 64
 #: come down to 560 MB from its 730 MB peak: the process tree peaks at 850 MB, against 730 MB for
 #: the run alone.  Both grow with the input; larger inputs were not measured.
 MAX_INPUT_BYTES = 1 << 30
+
+
+#: inputs up to this size (bytes of raw logs, about 110,000 epochs of NMEA GGA+RMC) have their worker
+#: import matplotlib at once (``FigureWorker(warm_now=True)``): their run is short and the import is
+#: its critical path.  Larger ones are better warmed after the ingest (:meth:`FigureWorker.warm`),
+#: whose parse keeps both cores busy (at 1e6 epochs for about 0.6 s, with the pandas and pyproj
+#: imports on threads besides), while the single-threaded stages that follow leave a core free for
+#: the import's 0.45 s of CPU (they take 0.4 s at 1e5 epochs, 0.75 s at 1e6).
+WARM_NOW_MAX_BYTES = 16 << 20
 
 
 def worker_wanted(input_bytes: int) -> bool:
