@@ -457,7 +457,7 @@ _STAGE_MODULES = ("pandas", "driftproc.stages.chain",
 
 
 def _start_figure_worker(paths: list[str]):
-    from driftproc._figworker import FigureWorker, worker_wanted
+    from driftproc._figworker import WARM_NOW_MAX_BYTES, FigureWorker, worker_wanted
     from driftproc.stages.ingest import expand_inputs
 
     try:  # the logs the ingest will read (a folder's notes and outputs do not count)
@@ -467,7 +467,7 @@ def _start_figure_worker(paths: list[str]):
     if not worker_wanted(size):
         return None
     try:
-        return FigureWorker()
+        return FigureWorker(warm_now=size <= WARM_NOW_MAX_BYTES)  # a large input's: after the ingest
     except OSError as e:  # cannot fork (limits): draw in-process
         log.debug("no figure worker: %s", e)
         return None
@@ -500,6 +500,8 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
     stage_text = {"ingest": ingest.format_report(res)}
     log.info("%s", stage_text["ingest"])
     step("ingest")
+    if worker is not None:
+        worker.warm()  # the stages leave a core free for matplotlib's import (the parse kept both busy)
 
     from driftproc.stages.chain import apply_stage  # imports pandas (loaded meanwhile by `importer`)
 
