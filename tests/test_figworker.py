@@ -220,3 +220,18 @@ def test_a_dead_deferred_worker_ignores_the_word_and_answers_nothing(monkeypatch
         assert w.collect() == {}
     finally:
         w.close()
+
+
+@pytest.mark.skipif(not CAN_FORK, reason="the worker forks (Linux)")
+def test_jobs_the_child_cannot_read_are_drawn_in_process(monkeypatch):
+    import numpy as np
+
+    monkeypatch.setattr(_figworker, "_warm", lambda: None)
+
+    def unreadable(conn, msg):
+        raise ValueError("a mapping that cannot be made")
+
+    monkeypatch.setattr(_figworker, "_unpack", unreadable)  # in the child, which forks with it
+    with FigureWorker(timeout_s=20) as w:
+        assert w.submit([("a.png", print, (np.zeros(1 << 18),), {})])  # through the shared file
+        assert w.collect() == {}  # the child answered that it could not: all drawn by the caller
