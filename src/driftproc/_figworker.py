@@ -59,7 +59,9 @@ WARM_NOW_MAX_BYTES = 16 << 20
 
 
 def worker_wanted(input_bytes: int) -> bool:
-    """Whether a forked figure worker pays off and is safe: ``fork``, one thread, two cores, small inputs.
+    """Whether a forked figure worker pays off and is safe: ``fork``, one thread, two cores, a size limit.
+
+    Inputs up to :data:`MAX_INPUT_BYTES` (bytes of logs) are drawn by the worker.
 
     ``DRIFTPROC_FIGURE_WORKER=0`` turns it off (``1`` forces it on for any size).
     """
