@@ -10,10 +10,16 @@ process 1.46-1.81 s, with the second import in a forked child 1.06-1.16 s (threa
 an import holds the GIL).
 
 Only where ``fork`` is safe (Linux and other POSIX systems; not macOS, where forking a process
-that uses the system frameworks is unsafe, nor Windows) and only for inputs small enough that
-a second copy of the figure's data costs little (:data:`MAX_INPUT_BYTES`); everywhere else the
-figures are drawn in the run's own process, as they are when the worker fails in any way (it
-never loses a figure: the parent draws what the child did not report as drawn).
+that uses the system frameworks is unsafe, nor Windows) and only for inputs up to
+:data:`MAX_INPUT_BYTES`; everywhere else the figures are drawn in the run's own process, as they
+are when the worker fails in any way (it never loses a figure: the parent draws what the child
+did not report as drawn).
+
+The figures' columns (:class:`~driftproc.plots.data.FigureData`, about 80 MB at 1e6 epochs) are
+not pickled into the pipe: :meth:`FigureWorker.submit` writes their memory once into an
+anonymous shared file (``memfd``) and hands the child its descriptor; the child maps it, and the
+arrays it unpickles are views of that mapping (:func:`_pack`, :func:`_shared_file`,
+:func:`_unpack`).  Measured at 1e6 epochs: 0.05 s in the run's process, nothing in the child.
 """
 
 from __future__ import annotations
@@ -27,16 +33,35 @@ from typing import Any
 
 log = logging.getLogger(__name__)
 
-__all__ = ["FigureWorker", "MAX_INPUT_BYTES", "worker_wanted"]
+__all__ = ["FigureWorker", "MAX_INPUT_BYTES", "WARM_NOW_MAX_BYTES", "worker_wanted"]
 
-#: inputs larger than this (bytes of raw logs, about 450,000 epochs of NMEA GGA+RMC) draw their
-#: figures in the run's process: at 1e6 epochs a second copy of the velocity table would add
-#: 0.2-0.3 GB to the run's memory, and the import the worker hides is a small part of the time
-MAX_INPUT_BYTES = 64 << 20
+#: jobs whose arrays hold at least this many bytes reach the child through a shared file
+SHARED_MIN_BYTES = 1 << 20
+#: alignment (bytes) of each array in the shared file
+_ALIGN = 64
+
+#: inputs larger than this (bytes of raw logs, about 7 M epochs of NMEA GGA+RMC) draw their figures
+#: in the run's process.  The worker's memory was measured up to 1e6 epochs (143 MB of logs): the
+#: child holds 62 MB while it waits; drawing, it and its fork hold about 140 MB each (the columns
+#: they read, mapped from the shared file, and the drawing's temporaries), when the run itself has
+#: come down to 560 MB from its 730 MB peak: the process tree peaks at 850 MB, against 730 MB for
+#: the run alone.  Both grow with the input; larger inputs were not measured.
+MAX_INPUT_BYTES = 1 << 30
+
+
+#: inputs up to this size (bytes of raw logs, about 110,000 epochs of NMEA GGA+RMC) have their worker
+#: import matplotlib at once (``FigureWorker(warm_now=True)``): their run is short and the import is
+#: its critical path.  Larger ones are better warmed after the ingest (:meth:`FigureWorker.warm`),
+#: whose parse keeps both cores busy (at 1e6 epochs for about 0.6 s, with the pandas and pyproj
+#: imports on threads besides), while the single-threaded stages that follow leave a core free for
+#: the import's 0.45 s of CPU (they take 0.4 s at 1e5 epochs, 0.75 s at 1e6).
+WARM_NOW_MAX_BYTES = 16 << 20
 
 
 def worker_wanted(input_bytes: int) -> bool:
-    """Whether a forked figure worker pays off and is safe: ``fork``, one thread, two cores, small inputs.
+    """Whether a forked figure worker pays off and is safe: ``fork``, one thread, two cores, a size limit.
+
+    Inputs up to :data:`MAX_INPUT_BYTES` (bytes of logs) are drawn by the worker.
 
     ``DRIFTPROC_FIGURE_WORKER=0`` turns it off (``1`` forces it on for any size).
     """
@@ -69,28 +94,107 @@ def _warm() -> None:
     plt.close(fig)
 
 
-def _serve(conn) -> None:  # pragma: no cover - runs in the child (tests check its effects)
+def _serve(conn, warm_now: bool = True) -> None:  # pragma: no cover - runs in the child
     try:
-        _serve_jobs(conn)
+        _serve_jobs(conn, warm_now)
     except KeyboardInterrupt:  # Ctrl-C reaches the whole process group: the parent reports it
         pass
 
 
-def _serve_jobs(conn) -> None:  # pragma: no cover - runs in the child
+def _serve_jobs(conn, warm_now: bool = True) -> None:  # pragma: no cover - runs in the child
+    msg = None
+    if not warm_now:  # wait for the word (FigureWorker.warm), or for the jobs themselves
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return
     try:
         _warm()
     except Exception as e:  # noqa: BLE001 - reported to the parent, which draws in-process
         conn.send(("warm-failed", repr(e)))
         return
     try:
-        jobs = conn.recv()
+        while msg is None or msg[0] == "warm":
+            msg = conn.recv()
     except (EOFError, OSError):
         return  # the parent needs no figure after all
+    try:
+        jobs = _unpack(conn, msg)
+    except (EOFError, OSError):
+        return  # the parent gave up sending (it draws in-process)
+    except Exception as e:  # noqa: BLE001 - cannot read the jobs: the parent draws them all
+        conn.send(("unpack-failed", repr(e)))
+        return
     results = _run_jobs(jobs)
     try:
         conn.send(("done", results))
     except Exception:  # noqa: BLE001 - an unpicklable error: send its text
         conn.send(("done", _picklable(results)))
+
+
+def _pack(jobs) -> tuple[bytes, list[memoryview]]:
+    """The jobs pickled (protocol 5) with their arrays' memory left out: (pickle, the arrays' bytes).
+
+    The arrays are not copied (a contiguous numpy array's buffer is handed over as it is).
+    """
+    buffers: list[pickle.PickleBuffer] = []
+    data = pickle.dumps(jobs, protocol=5, buffer_callback=buffers.append)
+    return data, [b.raw() for b in buffers]
+
+
+def _shared_file(raws: list[memoryview]) -> tuple[int, int, list[tuple[int, int]]]:
+    """Write ``raws`` into an anonymous file (``memfd``; else an unlinked temporary file).
+
+    Returns its descriptor, its size and each buffer's (offset, length); offsets are multiples
+    of :data:`_ALIGN`.  Written with ``pwrite``, never mapped here: the pages count in no
+    process's RSS until the child maps and reads them.
+    """
+    layout, off = [], 0
+    for r in raws:
+        layout.append((off, r.nbytes))
+        off += -(-r.nbytes // _ALIGN) * _ALIGN
+    if hasattr(os, "memfd_create"):
+        fd = os.memfd_create("driftproc-figures", getattr(os, "MFD_CLOEXEC", 0))
+    else:  # pragma: no cover - Linux has memfd
+        import tempfile
+
+        f = tempfile.TemporaryFile()
+        fd = os.dup(f.fileno())
+        f.close()
+    try:
+        os.ftruncate(fd, max(off, 1))
+        for (o, n), r in zip(layout, raws):
+            done = 0
+            while done < n:  # one pwrite writes at most about 2 GB
+                done += os.pwrite(fd, r[done:], o + done)
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd, max(off, 1), layout
+
+
+def _unpack(conn, msg) -> list:
+    """The jobs of a message from :meth:`FigureWorker.submit` (receiving the shared file when there is one).
+
+    Arrays sent through a shared file are views of its private mapping (copy on write: a draw
+    that writes into an array changes only its own copy of those pages).
+    """
+    kind, data, extra = msg
+    if kind == "jobs":
+        return pickle.loads(data, buffers=extra)
+    if kind != "jobs-shared":
+        raise ValueError(f"unknown message {kind!r}")
+    import mmap
+    from multiprocessing import reduction
+
+    size, layout = extra
+    fd = reduction.recv_handle(conn)
+    try:
+        mm = mmap.mmap(fd, size, flags=mmap.MAP_PRIVATE, prot=mmap.PROT_READ | mmap.PROT_WRITE)
+    finally:
+        os.close(fd)
+    view = memoryview(mm)
+    return pickle.loads(data, buffers=[view[o:o + n] for o, n in layout])
 
 
 def _run_one(job) -> tuple[str, BaseException | None]:
@@ -157,9 +261,13 @@ class FigureWorker:
     ----------
     timeout_s : float
         How long :meth:`collect` waits for the child's answer before drawing in-process.
+    warm_now : bool
+        Import matplotlib in the child at once (default), or only when told (:meth:`warm`) or
+        sent the jobs: on a large input the ingest keeps both cores busy, and the import is
+        better made during the single-threaded stages that follow it.
     """
 
-    def __init__(self, timeout_s: float = 600.0):
+    def __init__(self, timeout_s: float = 600.0, *, warm_now: bool = True):
         import multiprocessing
 
         for stream in (sys.stdout, sys.stderr):  # else text buffered now would be written twice
@@ -169,23 +277,55 @@ class FigureWorker:
                 pass
         ctx = multiprocessing.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child,), daemon=True, name="driftproc-figures")
+        self._proc = ctx.Process(target=_serve, args=(child, bool(warm_now)), daemon=True,
+                                 name="driftproc-figures")
         self._proc.start()
         child.close()
         self._sent = False
+        self._warm_told = bool(warm_now)  # a child that warms at once needs no word
         self.timeout_s = float(timeout_s)
+
+    def warm(self) -> None:
+        """Tell a child started with ``warm_now=False`` to import matplotlib now.
+
+        Only the first call sends the word; a child that warmed at once, has its jobs already
+        or is closed or dead is not troubled (a dead one is found out by :meth:`submit`).
+        """
+        if self._warm_told:
+            return
+        self._warm_told = True
+        try:
+            self._conn.send(("warm", None, None))
+        except (OSError, ValueError) as e:
+            log.debug("figure worker: %r", e)
 
     def submit(self, jobs: list[tuple[str, Callable, tuple, dict[str, Any]]]) -> bool:
         """Send the child ``(name, draw, args, kwargs)`` jobs: it runs ``draw(*args, **kwargs)`` for each.
 
+        The jobs are pickled with protocol 5 and their arrays' memory sent apart: in the message
+        when they are small, else written once into an anonymous shared file (``memfd``) whose
+        descriptor goes to the child, which maps it: no pickled copy of the data in this process,
+        no second one in the child (a 1e6-epoch run's figure columns are about 80 MB).
+
         Returns False when the child cannot take them (the caller draws in-process).
         """
         try:
-            self._conn.send(jobs)
+            data, raws = _pack(jobs)
+            if sum(r.nbytes for r in raws) < SHARED_MIN_BYTES:
+                self._conn.send(("jobs", data, [bytearray(r) for r in raws]))
+            else:
+                from multiprocessing import reduction
+
+                fd, size, layout = _shared_file(raws)
+                try:
+                    self._conn.send(("jobs-shared", data, (size, layout)))
+                    reduction.send_handle(self._conn, fd, self._proc.pid)
+                finally:
+                    os.close(fd)
         except Exception as e:  # noqa: BLE001 - a dead child, or a job that cannot be pickled
             log.debug("figure worker could not take the job (%r); drawing in-process", e)
             return False
-        self._sent = True
+        self._sent = self._warm_told = True
         return True
 
     def collect(self) -> dict[str, BaseException | None]:
@@ -205,7 +345,7 @@ class FigureWorker:
             log.debug("figure worker failed (%r); drawing in-process", e)
             return {}
         if kind != "done":
-            log.debug("figure worker could not start matplotlib (%s); drawing in-process", payload)
+            log.debug("figure worker failed (%s: %s); drawing in-process", kind, payload)
             return {}
         return dict(payload)
 
