@@ -249,4 +249,4 @@ def test_doppler_fields_from_drifter_blocks_equal_the_general_count():
         codes, names = pd.factorize(df["drifter"])
         first = np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]])
         t_ns = pd.DatetimeIndex(df["time"]).as_unit("ns").asi8
-        assert _doppler_fields(df, codes, list(names), t_ns, block_starts=first) == doppler_fields(df)
+        assert _doppler_fields(df, list(names), t_ns, block_starts=first) == doppler_fields(df)

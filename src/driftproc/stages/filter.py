@@ -618,7 +618,7 @@ def lowpass(
 
     from driftproc.errors import SchemaError
     from driftproc.stages._assemble import assemble
-    from driftproc.stages.gaps import position_columns, segment_bounds, validate_track
+    from driftproc.stages.gaps import _segment_bounds, _validated
 
     log = logging.getLogger(__name__)
     _check_design(cutoff_hz, 1e300, order)  # positive finite cutoff, valid order
@@ -632,9 +632,9 @@ def lowpass(
         raise SchemaError("filter input has no 'segment' column; run `driftproc gaps` first")
     seg = df["segment"].to_numpy(dtype=np.int64)
     use = seg >= 0
-    _, t_ns = validate_track(df, use=use, what="filter input")
-    starts, stops = segment_bounds(df, what="filter input")
-    pos_cols = position_columns(df, use)
+    tr = _validated(df, use=use, what="filter input")  # validate_track, keeping what it found
+    t_ns, pos_cols = tr.t_ns, tr.pos_cols
+    starts, stops = _segment_bounds(seg, tr.starts, what="filter input") if len(df) else (seg[:0], seg[:0])
     raw_cols: list[str] = [c for c in ("easting", "northing", "x", "y") if c in pos_cols]
     n = len(df)
     fs = _sampling_rates(t_ns, starts, stops, cutoff_hz, order, lambda a: _Where(df, seg, a))

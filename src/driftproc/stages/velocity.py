@@ -83,7 +83,7 @@ import pandas as pd
 from driftproc.errors import SchemaError
 from driftproc.stages._assemble import assemble, empty_columns
 from driftproc.stages.frame import velocity_to_local
-from driftproc.stages.gaps import segment_bounds, validate_track
+from driftproc.stages.gaps import _segment_bounds, _validated
 
 __all__ = [
     "centred_difference",
@@ -487,7 +487,7 @@ def doppler_fields(df: pd.DataFrame) -> dict:
         return {}
     t_ns = pd.DatetimeIndex(pd.to_datetime(df["time"], utc=True)).as_unit("ns").asi8
     codes, names = pd.factorize(df["drifter"])
-    return _doppler_fields(df, codes, list(names), t_ns)
+    return _doppler_fields(df, list(names), t_ns, codes=codes)
 
 
 def _floats(s: pd.Series) -> np.ndarray:
@@ -496,22 +496,31 @@ def _floats(s: pd.Series) -> np.ndarray:
     return v if v.dtype.kind == "f" else s.to_numpy(dtype=float)
 
 
-def _doppler_fields(df: pd.DataFrame, codes, names: list, t_ns, block_starts=None) -> dict:
-    """:func:`doppler_fields` given each row's drifter code (0 .. k-1, ``names[code]``) and time (ns).
+def _doppler_fields(df: pd.DataFrame, names: list, t_ns, *, codes=None, block_starts=None) -> dict:
+    """:func:`doppler_fields` given the drifters (``names``) and the times (ns) of the rows.
 
-    ``block_starts``: the first row of each drifter when the table holds the drifters in
-    contiguous blocks, in code order (as :func:`driftproc.stages.gaps.validate_track`
-    guarantees); the per-drifter counts and medians then come from the blocks (sums over
-    row ranges, a median per block) instead of ``bincount`` and a pandas group-by.
+    Either ``codes``, each row's drifter (0 .. k-1, ``names[code]``), or ``block_starts``,
+    the first row of each drifter when the table holds the drifters in contiguous blocks, in
+    order (as :func:`driftproc.stages.gaps.validate_track` guarantees); the per-drifter counts
+    and medians then come from the blocks (sums over row ranges, a median per block) instead
+    of ``bincount`` and a pandas group-by.
     """
     out: dict = {}
     k = len(names)
     if block_starts is None:
         def count(w):
             return np.bincount(codes, weights=w, minlength=k)
+
+        def per_row(x):
+            return x[codes]
     else:
+        sizes = np.diff(np.append(block_starts, len(df)))
+
         def count(w):
             return np.add.reduceat(w.view(np.uint8), block_starts, dtype=np.int64)
+
+        def per_row(x):
+            return np.repeat(x, sizes)
     # only whether each value is finite, and zero, is looked at: float32 columns as they are
     cols = {c: _floats(df[c]) if c in df.columns else None for c in ("sog", "cog", "vel_e", "vel_n")}
     have_uv = np.zeros(len(df), bool)
@@ -537,7 +546,7 @@ def _doppler_fields(df: pd.DataFrame, codes, names: list, t_ns, block_starts=Non
         finite = count(have)
         only_zero = (finite > 0) & (nonzero == 0)
         if only_zero.any():
-            have &= ~only_zero[codes]
+            have &= ~per_row(only_zero)
         placeholder[name] = only_zero
     n_uv = count(have_uv)
     n_sc = count(have_sc)
@@ -662,13 +671,13 @@ def velocity(
     if "segment" not in df.columns:
         raise SchemaError("velocity input has no 'segment' column; run `driftproc gaps` first")
     seg = df["segment"].to_numpy(dtype=np.int64)
-    codes, t_ns = validate_track(df, use=seg >= 0, what="velocity input")
-    starts, stops = segment_bounds(df, what="velocity input")
+    tr = _validated(df, use=seg >= 0, what="velocity input")  # validate_track, keeping what it found
+    t_ns = tr.t_ns
+    starts, stops = _segment_bounds(seg, tr.starts, what="velocity input") if len(df) else (seg[:0], seg[:0])
     if source != "positions":
         fields = doppler_fields(df.loc[seg >= 0])
-    elif len(df):  # validated: the drifters are contiguous blocks, codes in order of appearance
-        first = np.flatnonzero(np.concatenate(([True], codes[1:] != codes[:-1])))
-        fields = _doppler_fields(df, codes, df["drifter"].iloc[first].tolist(), t_ns, block_starts=first)
+    elif len(df):  # validated: the drifters are contiguous blocks
+        fields = _doppler_fields(df, tr.names, t_ns, block_starts=tr.starts)
     else:
         fields = {}
     if source != "positions":
