@@ -645,7 +645,6 @@ def fill_gaps(
         # the per-fix temporaries (~50 MB at 1e6 fixes) go now: the output columns reuse their
         # memory instead of faulting in fresh pages
         del rows, tt, rel, k, off, dk
-    use = None
 
     def _cat(parts, dtype):
         if len(parts) == 1:
