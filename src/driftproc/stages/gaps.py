@@ -46,6 +46,7 @@ __all__ = [
     "interpolate_slots",
     "segment_bounds",
     "validate_track",
+    "validated_segments",
     "POSITION_COLUMNS",
     "position_columns",
 ]
@@ -456,6 +457,40 @@ def segment_bounds(df: pd.DataFrame, *, what="input"):
     if len(df) == 0:
         return np.empty(0, np.int64), np.empty(0, np.int64)
     return _segment_bounds(df["segment"].to_numpy(dtype=np.int64), _block_starts(df["drifter"]), what=what)
+
+
+def validated_segments(df: pd.DataFrame, *, use=None, what="input"):
+    """:func:`validate_track` and :func:`segment_bounds` with one pass over the drifter ids.
+
+    ``t_ns, starts, stops = validated_segments(df, use=seg >= 0, what=...)`` is
+    ``_, t_ns = validate_track(df, use=..., what=...)`` followed by
+    ``starts, stops = segment_bounds(df, what=...)``: the same checks in the same order,
+    the same arrays, without a drifter code per row (at 1e6 string ids the second scan of
+    the ids and the codes cost ~7 ms).
+
+    Returns
+    -------
+    t_ns : ndarray of int64
+        Times, ns since 1970 UTC.
+    starts, stops : ndarray of int
+        Row ranges of the segments (:func:`segment_bounds`).
+
+    Examples
+    --------
+    >>> t = pd.to_datetime([0, 1, 2, 10, 11], unit="s", utc=True)
+    >>> df = pd.DataFrame({"drifter": "D1", "time": t, "easting": 0.0, "northing": 0.0,
+    ...                    "segment": [0, 0, 0, 1, 1]})
+    >>> _, a, b = validated_segments(df)
+    >>> a.tolist(), b.tolist()
+    ([0, 3], [3, 5])
+    """
+    tr = _validated(df, use=use, what=what)
+    if "segment" not in df.columns:
+        raise SchemaError(f"{what}: no 'segment' column; run `driftproc gaps` on the track first")
+    if len(df) == 0:
+        return tr.t_ns, np.empty(0, np.int64), np.empty(0, np.int64)
+    starts, stops = _segment_bounds(df["segment"].to_numpy(dtype=np.int64), tr.starts, what=what)
+    return tr.t_ns, starts, stops
 
 
 def _segment_bounds(seg: np.ndarray, blocks: np.ndarray, *, what: str):
