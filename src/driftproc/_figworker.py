@@ -42,10 +42,11 @@ _ALIGN = 64
 
 #: inputs larger than this (bytes of raw logs, about 7 M epochs of NMEA GGA+RMC) draw their figures
 #: in the run's process.  The worker's memory was measured up to 1e6 epochs (143 MB of logs): the
-#: child holds 62 MB while it waits; drawing, it and its fork hold about 140 MB each (the columns
-#: they read, mapped from the shared file, and the drawing's temporaries), when the run itself has
-#: come down to 560 MB from its 730 MB peak: the process tree peaks at 850 MB, against 730 MB for
-#: the run alone.  Both grow with the input; larger inputs were not measured.
+#: child holds 30-60 MB while it waits; drawing, it and its fork hold about 140 MB each (the
+#: columns they read, mapped from the shared file, and the drawing's temporaries), while the run
+#: holds its velocity table and writes it: the process tree peaks at 820-850 MB then, against
+#: 560-590 MB for the run alone (main of 2026-12-17 19:20; 810-840 MB against 700-730 MB before
+#: the stages were made leaner).  Both grow with the input; larger inputs were not measured.
 MAX_INPUT_BYTES = 1 << 30
 
 
