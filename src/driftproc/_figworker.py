@@ -42,10 +42,11 @@ _ALIGN = 64
 
 #: inputs larger than this (bytes of raw logs, about 7 M epochs of NMEA GGA+RMC) draw their figures
 #: in the run's process.  The worker's memory was measured up to 1e6 epochs (143 MB of logs): the
-#: child holds 62 MB while it waits; drawing, it and its fork hold about 140 MB each (the columns
-#: they read, mapped from the shared file, and the drawing's temporaries), when the run itself has
-#: come down to 560 MB from its 730 MB peak: the process tree peaks at 850 MB, against 730 MB for
-#: the run alone.  Both grow with the input; larger inputs were not measured.
+#: child holds 30-60 MB while it waits; drawing, it and its fork hold about 140 MB each (the
+#: columns they read, mapped from the shared file, and the drawing's temporaries), while the run
+#: holds its velocity table and writes it: the process tree peaks at 820-850 MB then, against
+#: 560-590 MB for the run alone (main of 2026-12-17 19:20; 810-840 MB against 700-730 MB before
+#: the stages were made leaner).  Both grow with the input; larger inputs were not measured.
 MAX_INPUT_BYTES = 1 << 30
 
 
@@ -84,9 +85,19 @@ def _warm() -> None:
     """Import matplotlib's Agg pyplot and load the default font (what a first figure pays).
 
     Not pandas: the figures arrive as numpy columns (:func:`driftproc.plots.data.figure_data`).
+    Also what a first figure imports besides (the figure modules, the atomic writer, PIL's
+    image plugins: 25 ms), so that none of it waits for the jobs.
     """
+    from PIL import Image
+
+    import driftproc.io.stagefile  # noqa: F401 - the figures' atomic writer
+    import driftproc.plots._labels  # noqa: F401
+    import driftproc.plots.timeseries  # noqa: F401
+    import driftproc.plots.trajectory  # noqa: F401
+    import driftproc.schema  # noqa: F401 - the spike flag
     from driftproc.plots._mpl import pyplot
 
+    Image.preinit()  # the plugins PIL loads on its first save
     plt = pyplot()
     fig = plt.figure(figsize=(1, 1), dpi=20)
     fig.text(0.5, 0.5, "0.1 m s\u207b\u00b9")
