@@ -406,8 +406,9 @@ def run_deployment(
         The config's name in messages (default: its path, or ``config``).
     figure_worker : bool
         Draw the figures in a forked process that imports matplotlib while the chain runs
-        (:mod:`driftproc._figworker`; small inputs on Linux only, else in this process).  The
-        command line turns it on; a library caller with threads of its own should not fork.
+        (:mod:`driftproc._figworker`; Linux, inputs up to 1 GB of logs, else in this process; the
+        columns drawn reach it through a shared file).  The command line turns it on; a library
+        caller with threads of its own should not fork.
 
     Returns
     -------
