@@ -5,7 +5,9 @@ Target (issue 11): the whole ``driftproc -q ingest`` process on the 1,000,000-ep
 the same run.  Printed: the whole command (``--repeat`` runs, median and range of wall and
 CPU time, peak RSS of that process), an in-process breakdown (imports and kernel load,
 parse+QC+UTM, Parquet write) with the NMEA reader on 1 and on 2 worker threads, the
-baseline, and the ratio.
+baseline, and the ratio.  The baseline runs once per repeat, right after that repeat's
+command, and the ratio is given per repeat (the machine's speed drifts: its Python-bound work
+moved by 1.5x within minutes here, so only runs that saw the same machine are compared).
 
 Usage::
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -75,17 +78,23 @@ print(json.dumps({{"import_s": t1b - t0, "ingest_s": best[0], "write_s": best[1]
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-def whole_command(path: Path, out: Path, repeat: int):
-    """The command as a user types it: start-up, imports, kernel load, ingest, write, report."""
+def whole_command(path: Path, out: Path, repeat: int, between=None):
+    """The command as a user types it: start-up, imports, kernel load, ingest, write, report.
+
+    ``between()`` runs after each timed run (the baseline, alternated); its results are returned too.
+    """
     sys.path.insert(0, str(HERE))
     from _timing import Series, driftproc_cmd, run_child
 
     cmd = driftproc_cmd() + ["-q", "ingest", str(path), "-o", str(out), "--format", "nmea", "--overwrite"]
     run_child(cmd)  # page cache, .pyc, numba cache
     s = Series()
+    others = []
     for _ in range(repeat):
         s.add(run_child(cmd))
-    return s
+        if between is not None:
+            others.append(between())
+    return s, others
 
 
 def pynmea2_baseline(path: Path, fraction: float) -> dict:
@@ -140,9 +149,12 @@ def main(argv=None):
     path = make_file(args.epochs)
     size_mb = path.stat().st_size / 1e6
     print(f"before: {load()}")
+    frac = 0.1 if args.quick else 1.0
     with tempfile.TemporaryDirectory() as td:
         out = Path(td) / "ingest.parquet"
-        whole = whole_command(path, out, args.repeat)
+        # the baseline runs once per repeat, right after the command's run of that repeat: the
+        # machine's speed drifts (Python-bound work by up to 1.5x within minutes here)
+        whole, bases = whole_command(path, out, args.repeat, between=lambda: pynmea2_baseline(path, frac))
         runs = {n: driftproc_ingest(path, out, args.repeat, threads=n) for n in ((2,) if args.no_threads else (2, 1))}
     d = runs[2]
     print(f"file: {path.name}, {size_mb:.1f} MB, {d['rows']} epochs ({d['kept']} kept, {d['bad']} bad lines)")
@@ -152,14 +164,17 @@ def main(argv=None):
         print(f"  in-process, NMEA reader on {n} thread(s): imports + kernel load {r['import_s']:.2f} s, "
               f"parse+QC+UTM {r['ingest_s']:.2f} s, Parquet write {r['write_s']:.2f} s -> {size_mb / work:.0f} MB/s "
               f"(fastest of {args.repeat}; peak RSS {r['maxrss_mb']:.0f} MB)")
-    frac = 0.1 if args.quick else 1.0
-    b = pynmea2_baseline(path, frac)
-    base = b["extrapolated_s"]
-    note = "" if frac == 1.0 else f" (measured on {b['bytes'] / 1e6:.0f} MB, extrapolated)"
-    print(f"pynmea2 line by line -> DataFrame: {base:.1f} s{note} -> {size_mb / base:.1f} MB/s")
-    print(f"ratio pynmea2 / whole `driftproc ingest` (median): {base / whole.wall[0]:.1f}x (target >= 30x; "
-          f"range {base / whole.wall[2]:.1f}-{base / whole.wall[1]:.1f}x); of CPU times "
-          f"{b['extrapolated_cpu_s'] / whole.cpu[0]:.1f}x (pynmea2 CPU {b['extrapolated_cpu_s']:.1f} s)")
+    base_runs = [b["extrapolated_s"] for b in bases]
+    base = statistics.median(base_runs)
+    base_cpu = statistics.median(b["extrapolated_cpu_s"] for b in bases)
+    note = "" if frac == 1.0 else f" (each measured on {bases[0]['bytes'] / 1e6:.0f} MB, extrapolated)"
+    print(f"pynmea2 line by line -> DataFrame, once per repeat: median {base:.1f} s ({min(base_runs):.1f}-"
+          f"{max(base_runs):.1f}){note} -> {size_mb / base:.1f} MB/s")
+    pairs = [bw / s.wall_s for bw, s in zip(base_runs, whole.samples)]
+    print(f"ratio pynmea2 / whole `driftproc ingest`, per repeat (each baseline against the run just before it): "
+          f"median {statistics.median(pairs):.1f}x (range {min(pairs):.1f}-{max(pairs):.1f}x; target >= 30x); "
+          f"ratio of the medians {base / whole.wall[0]:.1f}x; of CPU times {base_cpu / whole.cpu[0]:.1f}x "
+          f"(pynmea2 CPU {base_cpu:.1f} s)")
     print(f"after: {load()}")
     return 0
 

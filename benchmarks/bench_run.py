@@ -23,7 +23,9 @@ line by line, pandas for the table, ``resample``/``interpolate`` for gaps,
 Its parse loop costs ~100 s for the whole file on this machine, so by default
 it runs on the first ``--baseline-lines`` lines and its time is extrapolated
 linearly to the whole file (every step is linear in the number of lines); the
-output says so.  ``--full-baseline`` runs it on everything.
+output says so.  ``--full-baseline`` runs it on everything.  The baseline runs once
+per repeat, after that repeat's driftproc runs, and the ratio is given per repeat
+(the machine's speed drifts: the baseline's time moved by 1.5x within minutes here).
 
 Run::
 
@@ -36,6 +38,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import statistics
 import sys
 import tempfile
 import time
@@ -202,38 +205,50 @@ def main(argv=None) -> int:
     kinds = {"figure": {"figure": True}, "no figure": {"figure": False},
              "figure, --keep-stages": {"figure": True, "keep_stages": True}}
     res = {k: Series() for k in kinds}
+    lines = None if args.full_baseline else min(args.baseline_lines, total_lines)
+    bases: list[dict] = []
     try:
         driftproc_run(path, tmp / "warm")  # page cache, numba cache
+        # the baseline runs once per repeat, right after driftproc's runs of that repeat: the
+        # machine's speed drifts (its Python-bound work by up to 1.5x within minutes here), and a
+        # ratio is only fair between runs that saw the same machine
         for i in range(args.repeat):
             for k, kw in kinds.items():
                 res[k].add(driftproc_run(path, tmp / f"dp{i}", **kw))
-        (tmp / "base").mkdir()
-        lines = None if args.full_baseline else min(args.baseline_lines, total_lines)
-        b = baseline(path, tmp / "base", lines)
-        base_measured = sum(v for k, v in b.items() if k not in ("lines", "rows", "cpu"))
-        scale = total_lines / b["lines"]
-        base = base_measured * scale
-        base_cpu = b["cpu"] * scale
+            (tmp / f"base{i}").mkdir()
+            bases.append(baseline(path, tmp / f"base{i}", lines))
         if args.memory_scan:
             print("peak memory of `driftproc run` against the input:")
             memory_scan([int(x) for x in args.memory_scan.split(",")], tmp)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+    def measured(b: dict) -> float:
+        return sum(v for k, v in b.items() if k not in ("lines", "rows", "cpu"))
+
+    scale = total_lines / bases[0]["lines"]
+    base_runs = [measured(b) * scale for b in bases]
+    base_cpus = [b["cpu"] * scale for b in bases]
+    base, base_cpu = statistics.median(base_runs), statistics.median(base_cpus)
     print(f"file: {path.name}: {args.epochs:,} epochs, {total_lines:,} lines, {os.path.getsize(path) / 1e6:.0f} MB")
     for k, s in res.items():
         print(f"driftproc -q run ({k}; {args.repeat} runs, median (min-max)): {s.text()}")
+    b = bases[len(bases) // 2]
     steps = ", ".join(f"{k} {v:.1f} s" for k, v in b.items() if k not in ("lines", "rows", "cpu"))
+    spread = f"median {base:.2f} s ({min(base_runs):.2f}-{max(base_runs):.2f}) of {len(bases)} runs"
     if scale > 1.0:
-        print(f"baseline pynmea2 + pandas + scipy on {b['lines']:,} of {total_lines:,} lines: "
-              f"{base_measured:.1f} s ({steps})")
-        print(f"baseline extrapolated to the whole file (x{scale:.2f}, linear in lines): {base:8.2f} s "
+        print(f"baseline pynmea2 + pandas + scipy on {b['lines']:,} of {total_lines:,} lines, once per repeat: "
+              f"{measured(b):.1f} s in the middle run ({steps})")
+        print(f"baseline extrapolated to the whole file (x{scale:.2f}, linear in lines): {spread} "
               f"(CPU {base_cpu:.1f} s)")
     else:
-        print(f"baseline pynmea2 + pandas + scipy, whole file: {base:8.2f} s, CPU {base_cpu:.1f} s ({steps})")
+        print(f"baseline pynmea2 + pandas + scipy, whole file: {spread}, CPU {base_cpu:.1f} s ({steps})")
     fig, keep = res["figure"], res["figure, --keep-stages"]
-    print(f"ratio baseline / driftproc run with the figure (medians): {base / fig.wall[0]:.1f}x (target >= 25x; "
-          f"range {base / fig.wall[2]:.1f}-{base / fig.wall[1]:.1f}x); writing every stage file as the baseline "
-          f"does (--keep-stages): {base / keep.wall[0]:.1f}x")
+    pairs = [bw / s.wall_s for bw, s in zip(base_runs, fig.samples)]
+    print(f"ratio baseline / driftproc run with the figure, per repeat (each baseline against the run just "
+          f"before it): median {statistics.median(pairs):.1f}x (range {min(pairs):.1f}-{max(pairs):.1f}x; "
+          f"target >= 25x); ratio of the medians {base / fig.wall[0]:.1f}x; writing every stage file as the "
+          f"baseline does (--keep-stages): {base / keep.wall[0]:.1f}x")
     print(f"ratio of CPU times (less sensitive to the load; baseline CPU {base_cpu:.1f} s): with the figures "
           f"{base_cpu / fig.cpu[0]:.1f}x, without {base_cpu / res['no figure'].cpu[0]:.1f}x, "
           f"--keep-stages {base_cpu / keep.cpu[0]:.1f}x")
