@@ -80,6 +80,30 @@ def test_no_usable_fix_exits_1_and_writes_nothing(tmp_path):
     assert not out.exists()  # the folder it would have made is not left behind
 
 
+def test_a_log_too_short_for_the_filter_finishes_with_empty_figures(tmp_path):
+    # 15 s of good fixes: the filter drops the one segment (shorter than its 20 s minimum), the
+    # velocity table is empty; the run still writes every file and exits 0 (was: failed at the figure)
+    log = tmp_path / "logs" / "D1.nmea"
+    log.parent.mkdir()
+
+    def nmea(body):
+        ck = 0
+        for c in body.encode():
+            ck ^= c
+        return f"${body}*{ck:02X}\r\n"
+
+    log.write_text("".join(nmea(f"GPGGA,0000{i:02d}.00,3157.{i:04d},S,11545.0000,E,1,08,0.9,5.0,M,-30.0,M,,")
+                           + nmea(f"GPRMC,0000{i:02d}.00,A,3157.{i:04d},S,11545.0000,E,0.1,0.0,010324,,,A")
+                           for i in range(15)))
+    out = tmp_path / "o"
+    r = CliRunner().invoke(cli, ["run", str(log.parent), "-o", str(out), "--window", "none"])
+    assert r.exit_code == 0, r.output
+    assert {p.name for p in out.iterdir()} == {"velocity.parquet", "summary.txt", "summary.json",
+                                               "trajectory.png", "timeseries.png"}
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["drifters"]["D1"]["fixes"] == 15 and summary["drifters"]["D1"]["samples_with_velocity"] == 0
+
+
 def test_pipeline_run_deployment_as_a_library(sample_data, tmp_path):
     from driftproc.errors import RunFailed
     from driftproc.pipeline import run_deployment

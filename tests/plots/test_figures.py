@@ -382,3 +382,19 @@ def test_first_and_last_rows_of_each_drifter_as_unique_finds_them():
         np.testing.assert_array_equal(present, want)
         np.testing.assert_array_equal(first, want_first)
         np.testing.assert_array_equal(last, codes.size - 1 - np.unique(codes[::-1], return_index=True)[1])
+
+
+def test_an_empty_velocity_table_draws_figures_that_say_so(tmp_path):
+    # a log shorter than the filter's minimum segment leaves an empty velocity table: the run's
+    # figures are still written (a run must not fail at its last step), and they say why they are empty
+    from driftproc.plots.timeseries import EMPTY_TEXT
+
+    empty = _table().iloc[:0]
+    for draw in (plot_timeseries, plot_trajectories):
+        fig = draw(empty, title="1 drifter(s), short.log")
+        texts = [t.get_text() for ax in fig.axes for t in ax.texts]
+        assert EMPTY_TEXT in texts
+        plt.close(fig)
+    save_timeseries_figure(empty, tmp_path / "timeseries.png")
+    save_trajectory_figure(empty, tmp_path / "trajectory.png")
+    assert (tmp_path / "timeseries.png").stat().st_size > 1000 and (tmp_path / "trajectory.png").stat().st_size > 1000

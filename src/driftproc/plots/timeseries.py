@@ -28,6 +28,9 @@ if TYPE_CHECKING:
 __all__ = ["event_spans", "plot_timeseries", "runs", "save_timeseries_figure", "thin_line"]
 
 
+#: what a figure of an empty velocity table says instead
+EMPTY_TEXT = ("no velocity samples to draw: every segment was too short for the filter, or no fix was kept\n"
+              "(summary.txt gives the counts per drifter)")
 #: width (pixels of the time axis) of the bins through whose envelope a long line is drawn (:func:`thin_line`)
 ENVELOPE_BIN_PX = 0.25
 
@@ -208,8 +211,13 @@ def plot_timeseries(
     plt = pyplot()
     data = figure_data(df)  # the columns drawn (a DataFrame's, as views)
     codes, names = data.codes, list(data.names)
-    if not names:
-        raise ValueError("no drifters to plot")
+    if not names:  # an empty velocity table (a log too short for the filter): say so, do not fail the run
+        fig, ax = plt.subplots(figsize=(10, 2.7), dpi=110, layout="constrained")
+        ax.set_axis_off()
+        ax.text(0.5, 0.5, EMPTY_TEXT, ha="center", va="center", transform=ax.transAxes)
+        if title:
+            fig.suptitle(title)
+        return fig
     (c1, l1), (c2, l2) = _components(data, local)
     win: dict[str, list] = {}
     for w in windows or ():

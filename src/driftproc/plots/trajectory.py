@@ -326,6 +326,10 @@ def plot_trajectories(
     sp = data["speed"] if "speed" in data else np.zeros(n)
     seg = data["segment"] if "segment" in data else np.zeros(n, int)
     codes, names = data.codes, data.names
+    if not n:  # an empty velocity table: the axes say why there is no track
+        from driftproc.plots.timeseries import EMPTY_TEXT
+
+        ax.text(0.5, 0.5, EMPTY_TEXT, ha="center", va="center", transform=ax.transAxes, fontsize="small")
     # pieces between consecutive samples of the same drifter and segment
     same = np.zeros(n, bool)
     if n > 1:
