@@ -12,6 +12,7 @@ from click.testing import CliRunner
 
 from driftproc.cli.main import cli
 from driftproc.io.stagefile import read_stage
+from driftproc.synth.nmea import nmea_checksum
 
 REPO = Path(__file__).resolve().parents[2]
 FILES = ["ingest.parquet", "gaps.parquet", "surfing.parquet", "filtered.parquet", "velocity.parquet",
@@ -58,16 +59,15 @@ def test_run_writes_velocity_and_summary_only_by_default(sample_data, tmp_path):
     assert json.loads((out / "summary.json").read_text())["stage_files"] == ["velocity.parquet"]
 
 
+def nmea(body: str) -> str:
+    """One NMEA sentence with its checksum and line end."""
+    return f"${body}*{nmea_checksum(body):02X}\r\n"
+
+
 def test_no_usable_fix_exits_1_and_writes_nothing(tmp_path):
     log = tmp_path / "logs" / "D1.nmea"
     log.parent.mkdir()
     # fixes that QC rejects, every one: the receiver says it has no fix (GGA quality 0, RMC void)
-    def nmea(body):
-        ck = 0
-        for c in body.encode():
-            ck ^= c
-        return f"${body}*{ck:02X}\r\n"
-
     log.write_text("".join(nmea(f"GPGGA,0000{i:02d}.00,3157.0000,S,11545.0000,E,0,03,50.0,5.0,M,-30.0,M,,")
                            + nmea(f"GPRMC,0000{i:02d}.00,V,3157.0000,S,11545.0000,E,0.0,0.0,010324,,,A")
                            for i in range(30)))
@@ -85,12 +85,6 @@ def test_a_log_too_short_for_the_filter_finishes_with_empty_figures(tmp_path):
     # velocity table is empty; the run still writes every file and exits 0 (was: failed at the figure)
     log = tmp_path / "logs" / "D1.nmea"
     log.parent.mkdir()
-
-    def nmea(body):
-        ck = 0
-        for c in body.encode():
-            ck ^= c
-        return f"${body}*{ck:02X}\r\n"
 
     log.write_text("".join(nmea(f"GPGGA,0000{i:02d}.00,3157.{i:04d},S,11545.0000,E,1,08,0.9,5.0,M,-30.0,M,,")
                            + nmea(f"GPRMC,0000{i:02d}.00,A,3157.{i:04d},S,11545.0000,E,0.1,0.0,010324,,,A")
