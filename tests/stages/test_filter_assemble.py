@@ -62,3 +62,54 @@ def test_empty_columns_are_aligned_views_of_one_block():
     for k, c in enumerate(cols):  # no two overlap
         c[...] = k % 2 if c.dtype == bool else k
     assert [c[[0, -1]].tolist() for c in cols] == [[0.0, 0.0], [1, 1], [2.0, 2.0], [True, True]]
+
+
+# --- what the stages built on assemble owe their callers (found in review) ------------------------
+def _gapped(make_track):
+    from driftproc.stages.gaps import fill_gaps
+
+    # two segments: 300 s, then 12 s after a long gap (too short for the filter: dropped)
+    a = make_track(300)
+    b = make_track(12, t0="2024-03-01T01:00:00Z")
+    df = pd.concat([a, b], ignore_index=True)
+    df["note"] = pd.Series(["x"] * len(df), dtype=object)  # an object column a user keeps
+    out, _ = fill_gaps(df)
+    return out
+
+
+def test_stage_outputs_share_no_writable_memory_and_keep_dtypes(track):
+    from driftproc.stages.filter import lowpass
+    from driftproc.stages.surfing import reject_surfing
+    from driftproc.stages.velocity import velocity
+
+    g = _gapped(track)
+    g.columns.name = "field"
+    s, _ = reject_surfing(g)
+    f, _ = lowpass(s)  # drops the short segment: rows copied, the object column included
+    v, _ = velocity(f)
+    for src, out in ((g, s), (s, f), (f, v)):
+        assert out.columns.name == "field"
+        assert out["note"].dtype == object and src["note"].dtype == object
+        before = src["flag"].to_numpy().copy()
+        out.loc[out.index[0], "flag"] = 99  # a write into the output leaves the input alone
+        np.testing.assert_array_equal(src["flag"].to_numpy(), before)
+    assert len(f) == 300 and set(f["note"]) == {"x"}
+
+
+def test_duplicate_column_names_are_refused_with_their_name(track):
+    from driftproc.errors import SchemaError
+    from driftproc.stages.filter import lowpass
+    from driftproc.stages.surfing import reject_surfing
+
+    g = _gapped(track)
+    dup = pd.concat([g, g[["note"]]], axis=1)
+    for stage in (reject_surfing, lowpass):
+        with pytest.raises(SchemaError, match="duplicate column names \\(note\\)"):
+            stage(dup)
+
+
+def test_empty_columns_of_object_dtype_are_arrays_of_their_own():
+    a, o, b = empty_columns(4, [np.float64, object, np.int8])
+    assert o.dtype == object and o.tolist() == [None] * 4 and o.base is None
+    o[:] = ["p", "q", "r", "s"]
+    assert a.base is b.base  # the others still share one block

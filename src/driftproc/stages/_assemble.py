@@ -21,6 +21,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from driftproc.errors import SchemaError
+
 __all__ = ["assemble", "empty_columns", "kept_ranges"]
 
 
@@ -38,18 +40,23 @@ def empty_columns(n: int, dtypes) -> list[np.ndarray]:
     """Uninitialised 1-D arrays of ``n`` values, one per dtype, carved from one allocation.
 
     Each array is a 64-byte aligned, contiguous, writable view of the block, which lives as
-    long as any of them does (module docstring: why one block).
+    long as any of them does (module docstring: why one block); an object dtype gets an array
+    of its own (``None`` filled).
 
     >>> u, flag = empty_columns(3, [np.float64, bool])
     >>> u.shape, flag.dtype, u.flags.c_contiguous and u.flags.writeable
     ((3,), dtype('bool'), True)
     """
     dtypes = [np.dtype(d) for d in dtypes]
-    sizes = [-(-n * d.itemsize // 64) * 64 for d in dtypes]
+    # object columns (references) cannot live in a byte block: each gets its own array
+    sizes = [0 if d.hasobject else -(-n * d.itemsize // 64) * 64 for d in dtypes]
     block = np.empty(sum(sizes) + 64, np.uint8)
     off = -block.ctypes.data % 64
     out = []
     for d, size in zip(dtypes, sizes):
+        if d.hasobject:
+            out.append(np.empty(n, d))
+            continue
         out.append(block[off : off + n * d.itemsize].view(d))
         off += size
     return out
@@ -68,7 +75,8 @@ def assemble(df: pd.DataFrame, new: dict, *, last=(), keep=None) -> pd.DataFrame
     Parameters
     ----------
     df : DataFrame
-        The input table (column labels unique); not modified.
+        The input table; not modified.  Its column labels must be unique
+        (:class:`~driftproc.errors.SchemaError` otherwise).
     new : dict
         Label -> 1-D array of ``len(df)`` values (or a Series on ``df``'s index).  A label
         ``df`` has keeps its place, others are appended in the dict's order.  Contiguous
@@ -93,6 +101,10 @@ def assemble(df: pd.DataFrame, new: dict, *, last=(), keep=None) -> pd.DataFrame
     0  0.0  1.0  4
     1  0.0  1.0  6
     """
+    if not df.columns.is_unique:
+        dup = sorted({str(c) for c in df.columns[df.columns.duplicated()]})
+        raise SchemaError(f"input table has duplicate column names ({', '.join(dup)}); give each column "
+                          "its own name")
     items = dict(df.items())
     items.update(new)
     for c in last:
@@ -118,6 +130,9 @@ def assemble(df: pd.DataFrame, new: dict, *, last=(), keep=None) -> pd.DataFrame
         for i in sorted(extension):  # extension arrays (arrow strings: the slices' chunks, no copy)
             v = values[i]
             values[i] = type(v)._concat_same_type([v[a:b] for a, b in ranges]) if m else v[:0].copy()
+    # an object array stays object (pandas 3 would infer a string dtype from one given bare)
+    values = [pd.Series(v, index=index, dtype=object, copy=False) if isinstance(v, np.ndarray) and v.dtype == object
+              else v for v in values]
     out = pd.DataFrame(dict(enumerate(values)), index=index, copy=False)
-    out.columns = list(items)
+    out.columns = pd.Index(list(items), name=df.columns.name)
     return out.__finalize__(df)

@@ -627,7 +627,7 @@ def lowpass(
     if not (np.isfinite(min_length_s) and min_length_s >= 0):
         raise ValueError(f"min_length_s must be a non-negative number of seconds, got {min_length_s!r}")
     if not 0 < settle_tol < 1:  # checked before the segments (it was checked at the first kept one)
-        raise ValueError(f"tol must be between 0 and 1, got {settle_tol!r}")
+        raise ValueError(f"settle_tol must be between 0 and 1, got {settle_tol!r}")
     if "segment" not in df.columns:
         raise SchemaError("filter input has no 'segment' column; run `driftproc gaps` first")
     seg = df["segment"].to_numpy(dtype=np.int64)

@@ -71,13 +71,13 @@ every event raised the RMS error of the cross-shore velocity from 0.069 to
 
 from __future__ import annotations
 
-import copy
 import logging
 
 import numpy as np
 import pandas as pd
 
 from driftproc.errors import SchemaError
+from driftproc.stages._assemble import assemble
 from driftproc.stages.frame import frame_rotation
 from driftproc.stages.gaps import (
     _interval_of_diffs,
@@ -608,18 +608,9 @@ def reject_surfing(
         for rows_, filled in refills:
             p[rows_] = filled[:, j]
     new_cols = {"surfing": surf, **dict(zip(pos_cols, new_pos)), "segment": new_seg, "interpolated": new_interp}
-    if df.columns.is_unique:
-        # one new frame: the input's other columns shared, not copied (pandas copies on write);
-        # assigning the columns one by one into a shallow copy cost 10-20 ms at 1e6 rows
-        cols = [*df.columns, *(["surfing"] if "surfing" not in df.columns else [])]
-        out = pd.DataFrame({c: new_cols[c] if c in new_cols else df[c].array for c in cols}, index=df.index,
-                           copy=False)
-        out.attrs = copy.deepcopy(df.attrs)
-        out.flags.allows_duplicate_labels = df.flags.allows_duplicate_labels
-    else:
-        out = df.copy(deep=False)  # new columns replace, never write into, the input's arrays
-        for c, v in new_cols.items():
-            out[c] = v
+    # one new frame: the input's other columns shared copy-on-write, as a shallow copy shares them
+    # (assigning the columns one by one into a shallow copy cost 10-20 ms at 1e6 rows)
+    out = assemble(df, new_cols)
     dropped_seg = new_seg[drop_idx]
     report = {
         "threshold_m_s": thr,
