@@ -165,28 +165,3 @@ def test_times_of_any_unit_and_zone_come_out_utc_ns_on_the_grid(track, unit, tz)
     want = t_utc.iloc[0].value + 1_000_000_000 * np.arange(60)
     np.testing.assert_array_equal(got, want)
     assert out["interpolated"].to_numpy().nonzero()[0].tolist() == [10, 11, 30]
-
-
-def test_validated_segments_is_validate_track_then_segment_bounds(track):
-    """Same times, same segments, and the same error first, as the two calls it replaces."""
-    from driftproc.errors import SchemaError
-    from driftproc.stages.gaps import segment_bounds, validate_track, validated_segments
-
-    a = fill_gaps(track(300, drop=list(range(100, 120)) + [200]), max_gap_s=5)[0]
-    b = fill_gaps(track(80, drifter="D2"), max_gap_s=5)[0]
-    df = pd.concat([a, b], ignore_index=True)
-    seg = df["segment"].to_numpy()
-    t_ns, starts, stops = validated_segments(df, use=seg >= 0, what="x")
-    np.testing.assert_array_equal(t_ns, validate_track(df, use=seg >= 0, what="x")[1])
-    want = segment_bounds(df, what="x")
-    np.testing.assert_array_equal(starts, want[0])
-    np.testing.assert_array_equal(stops, want[1])
-    assert starts.size == 3  # D1 split at its 20 s gap (the 1 s one is filled), D2 whole
-    for bad in (df.iloc[::-1], df.drop(columns="segment"), pd.concat([df, a], ignore_index=True)):
-        errors = []
-        for calls in ((lambda d: validated_segments(d, what="x")),
-                      (lambda d: (validate_track(d, what="x"), segment_bounds(d, what="x")))):
-            with pytest.raises(SchemaError) as e:
-                calls(bad)
-            errors.append(str(e.value))
-        assert errors[0] == errors[1]

@@ -46,7 +46,6 @@ __all__ = [
     "interpolate_slots",
     "segment_bounds",
     "validate_track",
-    "validated_segments",
     "POSITION_COLUMNS",
     "position_columns",
 ]
@@ -266,15 +265,6 @@ def _has_na(col: pd.Series) -> bool:
     return arr.null_count > 0 if arr is not None else bool(col.isna().any())
 
 
-def _block_codes(ids: pd.Series) -> np.ndarray:
-    """Number of each row's block of equal consecutive ids (0, 0, 1, 1, 1, 2, ...).
-
-    For a table whose drifters are contiguous this is the drifter's index in order
-    of appearance (``pd.factorize``), at a fraction of the cost on 1e6 string rows.
-    """
-    return _codes_of_blocks(_block_starts(ids), len(ids))
-
-
 def _codes_of_blocks(starts: np.ndarray, n: int) -> np.ndarray:
     return np.repeat(np.arange(starts.size, dtype=np.int64), np.diff(np.append(starts, n)))
 
@@ -457,40 +447,6 @@ def segment_bounds(df: pd.DataFrame, *, what="input"):
     if len(df) == 0:
         return np.empty(0, np.int64), np.empty(0, np.int64)
     return _segment_bounds(df["segment"].to_numpy(dtype=np.int64), _block_starts(df["drifter"]), what=what)
-
-
-def validated_segments(df: pd.DataFrame, *, use=None, what="input"):
-    """:func:`validate_track` and :func:`segment_bounds` with one pass over the drifter ids.
-
-    ``t_ns, starts, stops = validated_segments(df, use=seg >= 0, what=...)`` is
-    ``_, t_ns = validate_track(df, use=..., what=...)`` followed by
-    ``starts, stops = segment_bounds(df, what=...)``: the same checks in the same order,
-    the same arrays, without a drifter code per row (at 1e6 string ids the second scan of
-    the ids and the codes cost ~7 ms).
-
-    Returns
-    -------
-    t_ns : ndarray of int64
-        Times, ns since 1970 UTC.
-    starts, stops : ndarray of int
-        Row ranges of the segments (:func:`segment_bounds`).
-
-    Examples
-    --------
-    >>> t = pd.to_datetime([0, 1, 2, 10, 11], unit="s", utc=True)
-    >>> df = pd.DataFrame({"drifter": "D1", "time": t, "easting": 0.0, "northing": 0.0,
-    ...                    "segment": [0, 0, 0, 1, 1]})
-    >>> _, a, b = validated_segments(df)
-    >>> a.tolist(), b.tolist()
-    ([0, 3], [3, 5])
-    """
-    tr = _validated(df, use=use, what=what)
-    if "segment" not in df.columns:
-        raise SchemaError(f"{what}: no 'segment' column; run `driftproc gaps` on the track first")
-    if len(df) == 0:
-        return tr.t_ns, np.empty(0, np.int64), np.empty(0, np.int64)
-    starts, stops = _segment_bounds(df["segment"].to_numpy(dtype=np.int64), tr.starts, what=what)
-    return tr.t_ns, starts, stops
 
 
 def _segment_bounds(seg: np.ndarray, blocks: np.ndarray, *, what: str):
