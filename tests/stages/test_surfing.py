@@ -234,3 +234,27 @@ def test_speeds_at_the_threshold_to_the_last_bit():
             assert np.array_equal(mask_f, mask_x)
             assert np.array_equal(sp_f[mask_x], sp_x[mask_x])
             np.testing.assert_allclose(sp_f, sp_x, rtol=3e-16, atol=0)
+
+
+def test_a_glitch_after_a_ride_leaves_the_ride_surfing(track):
+    """A one-fix glitch (window speed above the 7 m/s ceiling) 170 s after a real 30 s ride at
+    3 m/s is a spike of its own; the ride stays a surfing event (it was listed as a "spike":
+    the ceiling was tested from each event's start to the next event's)."""
+    import numpy as np
+
+    from driftproc.stages.gaps import fill_gaps
+    from driftproc.stages.surfing import reject_surfing
+
+    df = track(600, u=0.0, v=0.1)
+    ride = (df.index >= 200) & (df.index < 230)
+    step = np.where(ride, 3.0, 0.0)
+    df["easting"] = df["easting"] + np.cumsum(step)
+    df.loc[400, "easting"] += 60.0  # one bad fix, far after the ride
+    out, rep = reject_surfing(fill_gaps(df)[0])
+    ride_start = df["time"].iloc[200]
+    starts = [pd.Timestamp(e["start"]) for e in rep["events"]]
+    assert any(abs((s - ride_start).total_seconds()) <= 5 for s in starts), rep["events"]
+    for r in rep["not_surfing"]:
+        assert abs((pd.Timestamp(r["start"]) - ride_start).total_seconds()) > 60, r
+        assert r["max_speed_m_s"] > 7.0  # what is called a spike is faster than the ceiling
+    assert out["surfing"].to_numpy()[205:225].all()

@@ -512,11 +512,12 @@ def reject_surfing(
     bad = np.zeros(ea.size, bool)
     if ea.size:
         dur = (t_ns[eb - 1] - t_ns[ea]) / _NS - 2.0 * margin_s  # the run above threshold, without margins
-        # fast: a finite window speed above the ceiling from the event's start to the next
-        # event's (the spans np.maximum.reduceat takes from the event starts)
+        # fast: a finite window speed above the ceiling inside the event (its rows [ea, eb)).
+        # (Before 2026-12-17 the span ran on to the next event's start, so a glitch between
+        # events, even in another segment or drifter, made the event before it a "spike".)
         over = np.flatnonzero(speed_all > max_speed_m_s)
         over = over[np.isfinite(speed_all[over])]
-        fast = np.searchsorted(over, np.r_[ea[1:], n]) > np.searchsorted(over, ea)
+        fast = np.searchsorted(over, eb) > np.searchsorted(over, ea)
         long_ = dur > max_duration_s
         bad = fast | long_
         if bad.any():
