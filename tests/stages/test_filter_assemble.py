@@ -113,3 +113,17 @@ def test_empty_columns_of_object_dtype_are_arrays_of_their_own():
     assert o.dtype == object and o.tolist() == [None] * 4 and o.base is None
     o[:] = ["p", "q", "r", "s"]
     assert a.base is b.base  # the others still share one block
+
+
+def test_true_runs_and_kept_ranges_are_the_padded_diff_runs():
+    from driftproc.stages._assemble import kept_ranges, true_runs
+
+    rng = np.random.default_rng(1)
+    for n in (0, 1, 2, 3, 10, 1000):
+        for _ in range(50):
+            m = rng.random(n) < rng.random()
+            d = np.diff(np.r_[0, m.astype(np.int8), 0])
+            a, b = true_runs(m)
+            np.testing.assert_array_equal(a, np.flatnonzero(d == 1))
+            np.testing.assert_array_equal(b, np.flatnonzero(d == -1))
+            assert kept_ranges(m).shape == (a.size, 2)

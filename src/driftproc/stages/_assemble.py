@@ -23,7 +23,29 @@ import pandas as pd
 
 from driftproc.errors import SchemaError
 
-__all__ = ["assemble", "empty_columns", "kept_ranges"]
+__all__ = ["assemble", "empty_columns", "kept_ranges", "true_runs"]
+
+
+def true_runs(mask) -> tuple[np.ndarray, np.ndarray]:
+    """Start and (exclusive) end indices of the true runs of a boolean array.
+
+    Found from the rows where the mask changes (no pass over a padded copy of it).
+
+    >>> [a.tolist() for a in true_runs(np.array([0, 1, 1, 0, 1], bool))]
+    [[1, 4], [3, 5]]
+    """
+    mask = np.asarray(mask, dtype=bool)
+    if mask.size == 0:
+        return np.empty(0, np.int64), np.empty(0, np.int64)
+    edge = np.flatnonzero(mask[1:] != mask[:-1]) + 1
+    up = mask[edge]
+    a = edge[up]
+    b = edge[~up]
+    if mask[0]:
+        a = np.r_[0, a]
+    if mask[-1]:
+        b = np.r_[b, mask.size]
+    return a, b
 
 
 def kept_ranges(keep: np.ndarray) -> np.ndarray:
@@ -32,8 +54,8 @@ def kept_ranges(keep: np.ndarray) -> np.ndarray:
     >>> kept_ranges(np.array([True, False, True, True])).tolist()
     [[0, 1], [2, 4]]
     """
-    edges = np.flatnonzero(np.diff(np.concatenate(([False], keep, [False])).astype(np.int8)))
-    return edges.reshape(-1, 2)
+    a, b = true_runs(keep)
+    return np.column_stack([a, b])
 
 
 def empty_columns(n: int, dtypes) -> list[np.ndarray]:

@@ -77,7 +77,7 @@ import numpy as np
 import pandas as pd
 
 from driftproc.errors import SchemaError
-from driftproc.stages._assemble import assemble
+from driftproc.stages._assemble import assemble, true_runs
 from driftproc.stages.frame import frame_rotation
 from driftproc.stages.gaps import (
     _interval_of_diffs,
@@ -214,21 +214,6 @@ def _ranges(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.arange(int(lens.sum())) + np.repeat(a - (np.cumsum(lens) - lens), lens)
 
 
-def _true_runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`event_bounds` of a boolean array, from the rows where it changes."""
-    if mask.size == 0:
-        return np.empty(0, np.int64), np.empty(0, np.int64)
-    edge = np.flatnonzero(mask[1:] != mask[:-1]) + 1
-    up = mask[edge]
-    a = edge[up]
-    b = edge[~up]
-    if mask[0]:
-        a = np.r_[0, a]
-    if mask[-1]:
-        b = np.r_[b, mask.size]
-    return a, b
-
-
 def _segments_surf(e, n_, t_s, sa, sb, half, min_samples, margins, thr, R, *, exact_speed=True):
     """:func:`window_velocity` and :func:`surf_mask` of every segment ``[sa[i], sb[i])`` at once.
 
@@ -294,7 +279,7 @@ def _segments_surf(e, n_, t_s, sa, sb, half, min_samples, margins, thr, R, *, ex
         sp[near] = np.hypot(ve[near], vn[near])
     cand = sp > thr  # NaN is never a candidate
     mask = np.zeros(n, bool)
-    a, b = _true_runs(cand)
+    a, b = event_bounds(cand)
     if a.size == 0:
         return sp, mask
     # runs of candidates, never across a segment boundary (two segments may touch)
@@ -336,8 +321,7 @@ def event_bounds(mask) -> tuple[np.ndarray, np.ndarray]:
     >>> [a.tolist() for a in event_bounds(np.array([0, 1, 1, 0, 1], bool))]
     [[1, 4], [3, 5]]
     """
-    d = np.diff(np.r_[0, np.asarray(mask).astype(np.int8), 0])
-    return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    return true_runs(mask)
 
 
 def _iso_utc(t_ns: np.ndarray) -> list[str]:
@@ -506,7 +490,7 @@ def reject_surfing(
         speed_all, surf = np.full(n, np.nan), np.zeros(n, bool)
 
     # physics ceilings: faster than any bore is a spike, longer than any bore ride is transport
-    ea, eb = _true_runs(surf)
+    ea, eb = event_bounds(surf)
     not_surfing = []
     drop_idx = _ranges(ea, eb)  # samples removed from the positions (surfing or not drift)
     bad = np.zeros(ea.size, bool)
