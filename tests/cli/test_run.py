@@ -64,13 +64,21 @@ def nmea(body: str) -> str:
     return f"${body}*{nmea_checksum(body):02X}\r\n"
 
 
+def write_log(folder: Path, seconds: int, *, fix: bool) -> Path:
+    """``folder/D1.nmea``: GGA + RMC once a second, 0.1 m north a second; ``fix=False``: no fix at all."""
+    folder.mkdir()
+    q, status = ("1,08,0.9", "A") if fix else ("0,03,50.0", "V")
+    (folder / "D1.nmea").write_text("".join(
+        nmea(f"GPGGA,0000{i:02d}.00,3157.{i if fix else 0:04d},S,11545.0000,E,{q},5.0,M,-30.0,M,,")
+        + nmea(f"GPRMC,0000{i:02d}.00,{status},3157.{i if fix else 0:04d},S,11545.0000,E,{0.1 if fix else 0.0},"
+               "0.0,010324,,,A")
+        for i in range(seconds)))
+    return folder
+
+
 def test_no_usable_fix_exits_1_and_writes_nothing(tmp_path):
-    log = tmp_path / "logs" / "D1.nmea"
-    log.parent.mkdir()
     # fixes that QC rejects, every one: the receiver says it has no fix (GGA quality 0, RMC void)
-    log.write_text("".join(nmea(f"GPGGA,0000{i:02d}.00,3157.0000,S,11545.0000,E,0,03,50.0,5.0,M,-30.0,M,,")
-                           + nmea(f"GPRMC,0000{i:02d}.00,V,3157.0000,S,11545.0000,E,0.0,0.0,010324,,,A")
-                           for i in range(30)))
+    log = write_log(tmp_path / "logs", 30, fix=False) / "D1.nmea"
     out = tmp_path / "o"
     r = CliRunner().invoke(cli, ["run", str(log.parent), "-o", str(out)])
     assert r.exit_code == 1, r.output
@@ -83,12 +91,7 @@ def test_no_usable_fix_exits_1_and_writes_nothing(tmp_path):
 def test_a_log_too_short_for_the_filter_finishes_with_empty_figures(tmp_path):
     # 15 s of good fixes: the filter drops the one segment (shorter than its 20 s minimum), the
     # velocity table is empty; the run still writes every file and exits 0 (was: failed at the figure)
-    log = tmp_path / "logs" / "D1.nmea"
-    log.parent.mkdir()
-
-    log.write_text("".join(nmea(f"GPGGA,0000{i:02d}.00,3157.{i:04d},S,11545.0000,E,1,08,0.9,5.0,M,-30.0,M,,")
-                           + nmea(f"GPRMC,0000{i:02d}.00,A,3157.{i:04d},S,11545.0000,E,0.1,0.0,010324,,,A")
-                           for i in range(15)))
+    log = write_log(tmp_path / "logs", 15, fix=True) / "D1.nmea"
     out = tmp_path / "o"
     r = CliRunner().invoke(cli, ["run", str(log.parent), "-o", str(out), "--window", "none"])
     assert r.exit_code == 0, r.output
