@@ -212,11 +212,11 @@ def plot_timeseries(
     data = figure_data(df)  # the columns drawn (a DataFrame's, as views)
     codes, names = data.codes, list(data.names)
     if not names:  # an empty velocity table (a log too short for the filter): say so, do not fail the run
-        fig, ax = plt.subplots(figsize=(10, 2.7), dpi=110, layout="constrained")
+        fig, ax = plt.subplots(figsize=(10, 2.7), dpi=110)
         ax.set_axis_off()
         ax.text(0.5, 0.5, EMPTY_TEXT, ha="center", va="center", transform=ax.transAxes)
-        if title:
-            fig.suptitle(title)
+        _lay_out(fig, [], title=title)
+        ax.set_position((0.0, 0.0, 1.0, 1.0))
         return fig
     (c1, l1), (c2, l2) = _components(data, local)
     win: dict[str, list] = {}
@@ -227,8 +227,8 @@ def plot_timeseries(
             raise ValueError(f"a deployment window is (drifter, start, end), got {w!r}") from None
         win.setdefault(str(d), []).append((utc_ns(a), utc_ns(b)))
     n = len(names)
-    fig, axes = plt.subplots(n, 1, figsize=(10, 0.6 + 2.1 * n), dpi=110, sharex=True, squeeze=False,
-                             layout="constrained")
+    # no layout engine: _lay_out measures the margins (constrained layout cost most of the figure)
+    fig, axes = plt.subplots(n, 1, figsize=(10, 0.6 + 2.1 * n), dpi=110, sharex=True, squeeze=False)
     axes = axes[:, 0]
     # the columns drawn, once each (no copy of the table: a 1e6-row table is 170 MB)
     t_all = data["time"]  # ns UTC
@@ -296,10 +296,69 @@ def plot_timeseries(
         handles += [Line2D([], [], color="tab:green", ls="--", label="deployment window"),
                     Patch(facecolor="none", edgecolor="tab:green", hatch="///", alpha=0.5,
                           label="outside window")]
-    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
-    if title:
-        fig.suptitle(title)
+    _lay_out(fig, list(axes), handles=handles, title=title)
     return fig
+
+
+#: room (points) between the legend and the time axis' label, and between two panels (besides their ticks)
+LEGEND_GAP_PT = 5.0
+PANEL_GAP_PT = 6.0
+
+
+def _lay_out(fig, axes: list, *, handles=(), title: str | None = None) -> None:
+    """Place the panels (top to bottom, sharing the time axis), the title and the legend so that every text fits.
+
+    Margins (px) from what is drawn in them: left the widest y tick labels and label of any panel
+    (the panels align); below the time axis' tick labels, label or date and the legend; above
+    the title; between panels their tick labels' overhangs and offset texts.  No layout engine
+    (:mod:`driftproc.plots._layout`).
+    """
+    from driftproc.plots._layout import PAD_PT, Measure, axis_band, converge, legend_below, tick_out_pt, wrap_to_width
+
+    m = Measure(fig)
+    W, H = fig.bbox.width, fig.bbox.height
+    pad = PAD_PT * m.px_pt
+    head = pad
+    if title:
+        sup = fig.suptitle(title, y=1.0 - pad / H, va="top")
+        wrap_to_width(sup, W - 2 * pad, m)
+        head += sup.get_window_extent(m.renderer).height + pad
+    if not axes:
+        return
+    foot = pad
+    if handles:
+        foot = legend_below(fig, handles, m, fontsize=8).get_window_extent(m.renderer).y1 + LEGEND_GAP_PT * m.px_pt
+    n = len(axes)
+    gap0 = (PANEL_GAP_PT + tick_out_pt("x")) * m.px_pt  # an upper panel's time ticks (without labels) and room
+    # a drifter's name longer than its panel is tall is broken into lines (the label is centred on the panel)
+    panel_h = (H - head - foot - 60.0 - (n - 1) * 2 * gap0) / n
+    for ax in axes:
+        wrap_to_width(ax.yaxis.label, max(panel_h, 40.0), m)
+
+    def place(mg):
+        w = max(W - mg["left"] - mg["right"], 1.0)
+        gaps = [mg[f"gap{i}"] for i in range(n - 1)]
+        h = max((H - mg["bottom"] - mg["top"] - sum(gaps)) / n, 1.0)
+        y = H - mg["top"]
+        for i, ax in enumerate(axes):
+            y -= h
+            ax.set_position((mg["left"] / W, y / H, w / W, h / H))
+            if i < n - 1:
+                y -= gaps[i]
+        bands = [axis_band(ax.yaxis, m) for ax in axes]
+        xb = axis_band(axes[-1].xaxis, m)
+        over = [b.overhang(h) for b in bands]  # (below, above) each panel
+        x_lo, x_hi = xb.overhang(w)
+        need = {"left": pad + max([b.depth for b in bands] + [x_lo]),
+                "right": pad + x_hi,
+                "bottom": max(foot + xb.depth, pad + over[-1][0]),
+                "top": head + max(over[0][1], bands[0].offset[1])}
+        for i in range(n - 1):  # between panel i and the one below it
+            need[f"gap{i}"] = gap0 + over[i][0] + max(over[i + 1][1], bands[i + 1].offset[1])
+        return need
+
+    start = {"left": pad, "right": pad, "bottom": foot, "top": head, **{f"gap{i}": gap0 for i in range(n - 1)}}
+    converge(place, start)
 
 
 def _date_num(t_ns: np.ndarray) -> np.ndarray:

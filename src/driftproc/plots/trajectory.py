@@ -320,7 +320,8 @@ def plot_trajectories(
         w = np.ptp(X[fin]) if fin.any() else 1.0
         h = np.ptp(Y[fin]) if fin.any() else 1.0
         ratio = float(np.clip(h / w, 0.35, 1.3)) if w > 0 else 1.0
-        fig, ax = plt.subplots(figsize=(8.5, 1.6 + 7.0 * ratio), dpi=110, layout="constrained")
+        # no layout engine: _lay_out measures the margins (constrained layout cost most of the figure)
+        fig, ax = plt.subplots(figsize=(8.5, 1.6 + 7.0 * ratio), dpi=110)
     else:
         fig = ax.figure
     sp = data["speed"] if "speed" in data else np.zeros(n)
@@ -347,7 +348,10 @@ def plot_trajectories(
     lc = _speed_lines(X, Y, a, b, col, cmap=plt.get_cmap("viridis"), norm=plt.Normalize(0.0, vmax_ms),
                       linewidths=1.6, zorder=2)
     ax.add_collection(lc)
-    cb = fig.colorbar(lc, ax=ax, shrink=0.8, pad=0.02, extend="max", extendfrac=0.03)
+    if own_figure:  # placed by _lay_out: to the right, 0.8 of the axes' height, 20 times as tall as wide
+        cb = fig.colorbar(lc, cax=fig.add_axes((0.9, 0.1, 0.02, 0.8)), extend="max", extendfrac=0.03)
+    else:
+        cb = fig.colorbar(lc, ax=ax, shrink=0.8, pad=0.02, extend="max", extendfrac=0.03)
     cb.set_label("speed (m s\u207b\u00b9)")  # Unicode, not mathtext: its parser costs 0.1 s to load
     handles = [Line2D([], [], ls="", marker="o", ms=6, mfc="white", mec="k", label="start"),
                Line2D([], [], ls="", marker="s", ms=5, mfc="k", mec="k", label="end")]
@@ -396,17 +400,74 @@ def plot_trajectories(
     # names next to the starts, placed when the axes are drawn (final limits): one draw, not two
     counted = rows[:: max(1, rows.size // MAX_COUNTED)]  # the track points a name should not cover
     StartLabels(ax, starts, np.column_stack([X[counted], Y[counted]]))
+    origin = None
     if fr["origin_text"]:
-        ax.text(0.0, 1.01, fr["origin_text"], transform=ax.transAxes, fontsize=7.5, color="0.3",
-                ha="left", va="bottom")
+        origin = ax.text(0.0, 1.01, fr["origin_text"], transform=ax.transAxes, fontsize=7.5, color="0.3",
+                         ha="left", va="bottom")
     if title:
         ax.set_title(title, pad=18 if fr["origin_text"] else 6)  # clear of the origin label
-    if own_figure:  # below everything, outside the data (constrained layout makes room)
-        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
+    if own_figure:  # the legend below everything, outside the data; the margins measured
+        _lay_out(fig, ax, cb, handles, origin)
     else:
         ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=len(handles),
                   fontsize=8, frameon=False)
     return fig
+
+
+#: the colour bar beside the axes: its height (a fraction of the axes'), its height over its width,
+#: and the gap to the axes (a fraction of the axes' width), as ``Figure.colorbar(shrink=0.8, pad=0.02)``
+#: draws it
+CBAR_SHRINK, CBAR_ASPECT, CBAR_PAD = 0.8, 20.0, 0.02
+#: room (points) between the legend and the x axis' label
+LEGEND_GAP_PT = 5.0
+
+
+def _lay_out(fig, ax, cb, handles, origin) -> None:
+    """Place the axes, its colour bar and the legend so that every text fits (no layout engine).
+
+    Margins (px) from what is drawn in them: left the y tick labels and label; below the x tick
+    labels, label and the legend; above the title and the origin label; right the colour bar, its
+    tick labels and label (:mod:`driftproc.plots._layout`).  The axes keep an equal aspect by
+    their data limits (``adjustable="datalim"``), so the box is the figure less the margins.
+    """
+    from driftproc.plots._layout import PAD_PT, Measure, axis_band, converge, legend_below, wrap_to_width
+
+    m = Measure(fig)
+    W, H = fig.bbox.width, fig.bbox.height
+    pad = PAD_PT * m.px_pt
+    leg = legend_below(fig, handles, m, fontsize=8)
+    foot = leg.get_window_extent(m.renderer).y1 + LEGEND_GAP_PT * m.px_pt  # the x axis' band starts here
+    cax = cb.ax
+    texts = [t.get_text() for t in (ax.title, ax.yaxis.label, ax.xaxis.label)]  # as given, before any line break
+
+    def place(mg):
+        w, h = max(W - mg["left"] - mg["right"], 1.0), max(H - mg["bottom"] - mg["top"], 1.0)
+        ax.set_position((mg["left"] / W, mg["bottom"] / H, w / W, h / H))
+        ch = CBAR_SHRINK * h
+        cw = ch / CBAR_ASPECT
+        cax.set_position(((mg["left"] + w + CBAR_PAD * w) / W, (mg["bottom"] + 0.5 * (h - ch)) / H, cw / W, ch / H))
+        ax.apply_aspect()
+        loc = cax.get_axes_locator()  # the colour bar's extension shortens its axis, as the draw will
+        cax.apply_aspect(loc(cax, m.renderer) if loc is not None else None)
+        # a long title in lines that fit the figure (it is centred on the axes), an axis label no longer
+        # than its axis (so that it stays beside the axes, clear of the title and the legend)
+        wrap_to_width(ax.title, W - 2 * pad - abs(2 * mg["left"] + w - W), m, texts[0])
+        wrap_to_width(ax.yaxis.label, h, m, texts[1])
+        wrap_to_width(ax.xaxis.label, w, m, texts[2])
+        xb, yb, cbb = axis_band(ax.xaxis, m), axis_band(ax.yaxis, m), axis_band(cax.yaxis, m)
+        x_lo, x_hi = xb.overhang(w)
+        y_lo, y_hi = yb.overhang(h)
+        above = [y_hi]
+        for t in (ax.title, origin):
+            b = m.extent(t)
+            if b is not None:
+                above.append(b.y1 - (mg["bottom"] + h))
+        return {"left": pad + max(yb.depth, x_lo),
+                "right": pad + max(CBAR_PAD * w + cw + cbb.depth + cbb.offset[0], x_hi),
+                "bottom": max(foot + xb.depth, pad + y_lo),
+                "top": pad + max(above)}
+
+    converge(place, {"left": pad, "right": pad, "bottom": foot, "top": pad})
 
 
 def _first_last(codes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
