@@ -16,7 +16,8 @@ Each size runs in a fresh child process, which times
 * then ``--repeat`` **warm** calls of each, median and range,
 * then both at once through a warm figure worker (:mod:`driftproc._figworker`, Linux), as ``run``
   draws them: the time ``submit`` takes here (the columns go through a shared file), the time
-  until both are drawn, and the worker processes' peak RSS,
+  until both are drawn, each figure's wall and CPU time in the worker (its first and only draw
+  there, as in a run), and the worker processes' peak RSS (``--worker-repeat`` fresh workers),
 
 as wall and CPU time (user + sys of the process), with the extra peak memory of a call over
 the memory held before it (RSS sampled every 2 ms, after ``malloc_trim``) and the PNG's size.
@@ -25,6 +26,7 @@ Run::
 
     python benchmarks/bench_figures.py                 # both sizes, 5 warm repeats
     python benchmarks/bench_figures.py --sizes 1000 --repeat 9
+    python benchmarks/bench_figures.py --sizes 1000000 --repeat 3 --worker-repeat 3
 """
 
 from __future__ import annotations
@@ -128,7 +130,7 @@ def timed(fn):
     return t, c, m.extra_mb
 
 
-def child(folder: Path, repeat: int) -> dict:
+def child(folder: Path, repeat: int, worker_repeat: int = 1) -> dict:
     """Run in a fresh process: the first call of each figure, then the warm repeats, then the worker."""
     worker = None
     if _can_fork():  # forked first, as run forks it: before the tables (and pandas) are loaded
@@ -163,7 +165,14 @@ def child(folder: Path, repeat: int) -> dict:
     for name in ("trajectory", "timeseries"):
         res[name]["png_kb"] = (tmp / f"{name}.png").stat().st_size / 1e3
         (tmp / f"{name}.png").unlink()
-    res["worker"] = worker_timing(worker, velocity, kwargs, tmp) if worker is not None else None
+    res["worker"] = []
+    for i in range(worker_repeat if worker is not None else 0):
+        if i:  # a fresh worker each time (one serves one run); its import before anything is timed
+            from driftproc._figworker import FigureWorker
+
+            worker = FigureWorker()
+            time.sleep(3.0)
+        res["worker"].append(worker_timing(worker, velocity, kwargs, tmp))
     for p in tmp.iterdir():
         p.unlink()
     tmp.rmdir()
@@ -187,8 +196,8 @@ def worker_timing(worker, velocity, kwargs: dict, tmp: Path) -> dict:
 
     kw = {k: dict(v) for k, v in kwargs.items()}
     data = figure_data(velocity, surfing=kw["trajectory"].pop("surfing"))
-    jobs = [("trajectory.png", save_trajectory_figure, (data, tmp / "w_trajectory.png"), kw["trajectory"]),
-            ("timeseries.png", save_timeseries_figure, (data, tmp / "w_timeseries.png"), kw["timeseries"])]
+    jobs = [(f"{name}.png", _timed_draw, (save, tmp / f"w_{name}.json", data, tmp / f"w_{name}.png"), kw[name])
+            for name, save in (("trajectory", save_trajectory_figure), ("timeseries", save_timeseries_figure))]
     with worker as w:
         pids = [w._proc.pid]
         peak = [0.0]
@@ -215,7 +224,19 @@ def worker_timing(worker, velocity, kwargs: dict, tmp: Path) -> dict:
         stop.set()
         t.join()
     assert sent and done == {"trajectory.png": None, "timeseries.png": None}, done
-    return {"submit": (t_submit, c_submit), "both": t_all, "peak_mb": peak[0]}
+    each = {name: json.loads((tmp / f"w_{name}.json").read_text()) for name in ("trajectory", "timeseries")}
+    return {"submit": (t_submit, c_submit), "both": t_all, "peak_mb": peak[0], **each}
+
+
+def _timed_draw(save, out_json: Path, *args, **kwargs) -> None:
+    """``save(*args, **kwargs)`` in the worker, its wall and CPU (user + sys of that process) written to ``out_json``.
+
+    The figure worker pickles this function by name (``__main__`` here): its fork finds it.
+    """
+    c, t = time.process_time(), time.perf_counter()
+    save(*args, **kwargs)
+    t, c = time.perf_counter() - t, time.process_time() - c
+    Path(out_json).write_text(json.dumps({"wall": t, "cpu": c}))
 
 
 def _children(pid: int) -> set[int]:
@@ -238,15 +259,17 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 1_000_000], choices=sorted(INPUTS))
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--worker-repeat", type=int, default=1, help="fresh figure workers timed (each drawing both)")
     ap.add_argument("--child", type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(child(args.child, args.repeat)))
+        print(json.dumps(child(args.child, args.repeat, args.worker_repeat)))
         return 0
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     for n in args.sizes:
         folder = run_folder(n)
-        out = subprocess.run([sys.executable, __file__, "--child", str(folder), "--repeat", str(args.repeat)],
+        out = subprocess.run([sys.executable, __file__, "--child", str(folder), "--repeat", str(args.repeat),
+                              "--worker-repeat", str(args.worker_repeat)],
                              check=True, capture_output=True, text=True).stdout
         r = json.loads(out.strip().splitlines()[-1])
         print(f"{n:,} epochs: velocity table {r['rows']:,} rows x {r['columns']} columns; "
@@ -260,10 +283,12 @@ def main(argv=None) -> int:
                   f"+{f[2]:4.0f} MB peak | warm x{len(w)}: wall {statistics.median(wall):5.2f} s "
                   f"({min(wall):.2f}-{max(wall):.2f}), CPU {statistics.median(cpu):5.2f} s, +{mem:4.0f} MB peak"
                   f" | PNG {r[name]['png_kb']:.0f} kB")
-        if r.get("worker"):
-            wk = r["worker"]
+        for wk in r.get("worker") or ():
+            tr, ts = wk["trajectory"], wk["timeseries"]
             print(f"  both through the warm figure worker: submit wall {wk['submit'][0]:.3f} s, CPU "
-                  f"{wk['submit'][1]:.3f} s here; both drawn (submit to collect) {wk['both']:.2f} s; "
+                  f"{wk['submit'][1]:.3f} s here; both drawn (submit to collect) {wk['both']:.2f} s "
+                  f"(in the worker: trajectory wall {tr['wall']:.2f} s, CPU {tr['cpu']:.2f} s;"
+                  f" timeseries wall {ts['wall']:.2f} s, CPU {ts['cpu']:.2f} s); "
                   f"worker processes' peak RSS {wk['peak_mb']:.0f} MB")
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0

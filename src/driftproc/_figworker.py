@@ -85,19 +85,18 @@ def _warm() -> None:
     """Import matplotlib's Agg pyplot and load the default font (what a first figure pays).
 
     Not pandas: the figures arrive as numpy columns (:func:`driftproc.plots.data.figure_data`).
-    Also what a first figure imports besides (the figure modules, the atomic writer, PIL's
-    image plugins: 25 ms), so that none of it waits for the jobs.
+    Also what a first figure imports besides (the figure modules, their layout, the atomic
+    writer), so that none of it waits for the jobs.  (Not PIL's image plugins: the figures'
+    PNG is written without PIL, :func:`driftproc.plots._mpl.png_bytes`.)
     """
-    from PIL import Image
-
     import driftproc.io.stagefile  # noqa: F401 - the figures' atomic writer
     import driftproc.plots._labels  # noqa: F401
+    import driftproc.plots._layout  # noqa: F401
     import driftproc.plots.timeseries  # noqa: F401
     import driftproc.plots.trajectory  # noqa: F401
     import driftproc.schema  # noqa: F401 - the spike flag
     from driftproc.plots._mpl import pyplot
 
-    Image.preinit()  # the plugins PIL loads on its first save
     plt = pyplot()
     fig = plt.figure(figsize=(1, 1), dpi=20)
     fig.text(0.5, 0.5, "0.1 m s\u207b\u00b9")

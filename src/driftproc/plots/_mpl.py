@@ -11,7 +11,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-__all__ = ["PNG_COMPRESS_LEVEL", "pyplot", "write_figure"]
+__all__ = ["PNG_COMPRESS_LEVEL", "png_bytes", "pyplot", "write_figure"]
 
 
 def pyplot():
@@ -24,8 +24,8 @@ def pyplot():
     return plt
 
 
-#: zlib level of the PNGs written directly (:func:`write_figure`): 1-3 deflate fast, 4-9 slowly; a
-#: run's figures at level 3 take 10-40 ms each and are 5-20 % larger than at PIL's default 6 (20-90 ms)
+#: zlib level of the PNGs written directly (:func:`write_figure`): 1-3 deflate a run's figures in
+#: 2-9 ms, 6 in 8-30 ms for files 3-10 % smaller
 PNG_COMPRESS_LEVEL = 3
 
 #: matplotlib's savefig settings under which a PNG written from the canvas is what savefig writes
@@ -39,7 +39,7 @@ def write_figure(fig, path: str | os.PathLike, *, close: bool = True, **savefig_
     ``savefig_kw`` go to ``Figure.savefig`` (``dpi``, ``bbox_inches``).  A PNG at the figure's
     own dpi with matplotlib's default savefig settings is written from one draw of the canvas
     (savefig draws a laid-out figure twice), as RGB when the figure is opaque (savefig writes
-    RGBA), at :data:`PNG_COMPRESS_LEVEL`: the same pixels in about half the time.
+    RGBA), by :func:`png_bytes`: the same pixels in about half the time.
     """
     from driftproc.io.stagefile import atomic_write
 
@@ -70,12 +70,56 @@ def _write_png(fig, f) -> None:
     import matplotlib
     import numpy as np
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from PIL import Image, PngImagePlugin
 
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     canvas.draw()
     rgba = np.asarray(canvas.buffer_rgba())
-    img = Image.fromarray(np.ascontiguousarray(rgba[..., :3]) if (rgba[..., 3] == 255).all() else rgba)
-    info = PngImagePlugin.PngInfo()  # what savefig writes
-    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/")
-    img.save(f, format="png", compress_level=PNG_COMPRESS_LEVEL, pnginfo=info, dpi=(fig.dpi, fig.dpi))
+    text = {"Software": f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"}  # as savefig
+    f.write(png_bytes(rgba, dpi=fig.dpi, text=text))
+
+
+def png_bytes(rgba, *, dpi: float, text: dict[str, str] | None = None, level: int = PNG_COMPRESS_LEVEL) -> bytes:
+    """An 8-bit RGB PNG of ``rgba`` (height x width x 4, uint8) when it is opaque, else RGBA.
+
+    Every row is filtered by its difference from the row above (PNG filter type 2, "Up"), then
+    deflated at ``level``: on a figure (large flat areas, lines) as small as Pillow's PNG, whose
+    choice of a filter for each row costs 3-4 times as long as the rest (15-25 ms of a run's
+    trajectory figure).  ``dpi`` goes into the ``pHYs`` chunk (pixels per metre) as Pillow writes
+    it, each ``text`` item into a ``tEXt`` chunk (Latin-1).
+
+    >>> import zlib
+    >>> import numpy as np
+    >>> px = np.zeros((2, 3, 4), np.uint8); px[..., 3] = 255; px[1, :, 0] = 7
+    >>> png = png_bytes(px, dpi=72)
+    >>> png[:8], png[12:16], png[-8:-4]
+    (b'\\x89PNG\\r\\n\\x1a\\n', b'IHDR', b'IEND')
+    >>> raw = zlib.decompress(png[png.index(b"IDAT") + 4:-16])  # rows: filter type, then R G B per pixel
+    >>> list(raw[:10]), list(raw[10:])
+    ([2, 0, 0, 0, 0, 0, 0, 0, 0, 0], [2, 7, 0, 0, 7, 0, 0, 7, 0, 0])
+    """
+    import struct
+    import zlib
+
+    import numpy as np
+
+    rgba = np.asarray(rgba, dtype=np.uint8)
+    h, w = rgba.shape[:2]
+    opaque = bool((rgba[..., 3] == 255).all()) if rgba.size else True
+    px = rgba[..., :3] if opaque else rgba
+    ch = px.shape[2]
+    rows = np.empty((h, 1 + w * ch), np.uint8)
+    rows[:, 0] = 2  # filter type "Up": each byte less the one above it (mod 256); the first row as it is
+    body = rows[:, 1:].reshape(h, w, ch)
+    if h:
+        body[0] = px[0]
+        np.subtract(px[1:], px[:-1], out=body[1:])
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    ppm = int(dpi / 0.0254 + 0.5)
+    out = [b"\x89PNG\r\n\x1a\n", chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2 if opaque else 6, 0, 0, 0)),
+           chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1))]
+    out += [chunk(b"tEXt", k.encode("latin-1") + b"\0" + v.encode("latin-1")) for k, v in (text or {}).items()]
+    out += [chunk(b"IDAT", zlib.compress(rows, level)), chunk(b"IEND", b"")]
+    return b"".join(out)

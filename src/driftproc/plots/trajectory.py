@@ -405,7 +405,9 @@ def plot_trajectories(
         origin = ax.text(0.0, 1.01, fr["origin_text"], transform=ax.transAxes, fontsize=7.5, color="0.3",
                          ha="left", va="bottom")
     if title:
-        ax.set_title(title, pad=18 if fr["origin_text"] else 6)  # clear of the origin label
+        # clear of the origin label; in its own figure fixed at the top (y given: the draw does not look
+        # for top tick labels, which there are none of, by measuring every tick label of the y axis)
+        ax.set_title(title, pad=18 if fr["origin_text"] else 6, **({"y": 1.0} if own_figure else {}))
     if own_figure:  # the legend below everything, outside the data; the margins measured
         _lay_out(fig, ax, cb, handles, origin)
     else:
