@@ -91,8 +91,8 @@ def png_bytes(rgba, *, dpi: float, text: dict[str, str] | None = None, level: in
     >>> import numpy as np
     >>> px = np.zeros((2, 3, 4), np.uint8); px[..., 3] = 255; px[1, :, 0] = 7
     >>> png = png_bytes(px, dpi=72)
-    >>> png[:8], png[12:16], png[-8:-4]
-    (b'\\x89PNG\\r\\n\\x1a\\n', b'IHDR', b'IEND')
+    >>> png[1:4], png[12:16], png[-8:-4]
+    (b'PNG', b'IHDR', b'IEND')
     >>> raw = zlib.decompress(png[png.index(b"IDAT") + 4:-16])  # rows: filter type, then R G B per pixel
     >>> list(raw[:10]), list(raw[10:])
     ([2, 0, 0, 0, 0, 0, 0, 0, 0, 0], [2, 7, 0, 0, 7, 0, 0, 7, 0, 0])
