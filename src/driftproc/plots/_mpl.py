@@ -121,5 +121,5 @@ def png_bytes(rgba, *, dpi: float, text: dict[str, str] | None = None, level: in
     out = [b"\x89PNG\r\n\x1a\n", chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2 if opaque else 6, 0, 0, 0)),
            chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1))]
     out += [chunk(b"tEXt", k.encode("latin-1") + b"\0" + v.encode("latin-1")) for k, v in (text or {}).items()]
-    out += [chunk(b"IDAT", zlib.compress(memoryview(rows), level)), chunk(b"IEND", b"")]
+    out += [chunk(b"IDAT", zlib.compress(rows.data, level)), chunk(b"IEND", b"")]
     return b"".join(out)
