@@ -102,17 +102,20 @@ def png_bytes(rgba, *, dpi: float, text: dict[str, str] | None = None, level: in
 
     import numpy as np
 
-    rgba = np.asarray(rgba, dtype=np.uint8)
+    rgba = np.ascontiguousarray(rgba, dtype=np.uint8)
     h, w = rgba.shape[:2]
-    opaque = bool((rgba[..., 3] == 255).all()) if rgba.size else True
-    px = rgba[..., :3] if opaque else rgba
-    ch = px.shape[2]
-    rows = np.empty((h, 1 + w * ch), np.uint8)
-    rows[:, 0] = 2  # filter type "Up": each byte less the one above it (mod 256); the first row as it is
-    body = rows[:, 1:].reshape(h, w, ch)
+    # opaque: every pixel's alpha 255 (as little-endian 32-bit words: at least 0xFF000000)
+    opaque = bool((rgba.view(np.dtype("<u4")) >= 0xFF000000).all()) if rgba.size else True
+    ch = 3 if opaque else 4
+    up = np.empty_like(rgba)  # filter type "Up": each byte less the one above it (mod 256); the first row as it is
     if h:
-        body[0] = px[0]
-        np.subtract(px[1:], px[:-1], out=body[1:])
+        up[0] = rgba[0]
+        np.subtract(rgba[1:], rgba[:-1], out=up[1:])
+    rows = np.empty((h, 1 + w * ch), np.uint8)
+    rows[:, 0] = 2
+    body = rows[:, 1:].reshape(h, w, ch)
+    for c in range(ch):  # a channel at a time: numpy's loops then run along the rows, not over 3 bytes
+        body[:, :, c] = up[:, :, c]
 
     def chunk(kind: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
