@@ -130,9 +130,13 @@ def timed(fn):
     return t, c, m.extra_mb
 
 
-def child(folder: Path, repeat: int, worker_repeat: int = 1) -> dict:
+def child(folder: Path, repeat: int, worker_repeat: int = 1, default_malloc: bool = False) -> dict:
     """Run in a fresh process: the first call of each figure, then the warm repeats, then the worker."""
     worker = None
+    if default_malloc:  # what the worker's glibc tuning buys: its figures drawn without it
+        import driftproc._figworker
+
+        driftproc._figworker._keep_freed_memory = lambda: False
     if _can_fork():  # forked first, as run forks it: before the tables (and pandas) are loaded
         from driftproc._figworker import FigureWorker
 
@@ -229,14 +233,18 @@ def worker_timing(worker, velocity, kwargs: dict, tmp: Path) -> dict:
 
 
 def _timed_draw(save, out_json: Path, *args, **kwargs) -> None:
-    """``save(*args, **kwargs)`` in the worker, its wall and CPU (user + sys of that process) written to ``out_json``.
+    """``save(*args, **kwargs)`` in the worker; its wall, CPU (user + sys), sys and page faults written to ``out_json``.
 
     The figure worker pickles this function by name (``__main__`` here): its fork finds it.
     """
-    c, t = time.process_time(), time.perf_counter()
+    import resource
+
+    r0, t = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
     save(*args, **kwargs)
-    t, c = time.perf_counter() - t, time.process_time() - c
-    Path(out_json).write_text(json.dumps({"wall": t, "cpu": c}))
+    t, r1 = time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF)
+    user, sys_ = r1.ru_utime - r0.ru_utime, r1.ru_stime - r0.ru_stime
+    Path(out_json).write_text(json.dumps({"wall": t, "cpu": user + sys_, "sys": sys_,
+                                          "faults": r1.ru_minflt - r0.ru_minflt}))
 
 
 def _children(pid: int) -> set[int]:
@@ -260,16 +268,19 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 1_000_000], choices=sorted(INPUTS))
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--worker-repeat", type=int, default=1, help="fresh figure workers timed (each drawing both)")
+    ap.add_argument("--worker-default-malloc", action="store_true",
+                    help="the workers draw without their glibc tuning (_figworker._keep_freed_memory)")
     ap.add_argument("--child", type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(child(args.child, args.repeat, args.worker_repeat)))
+        print(json.dumps(child(args.child, args.repeat, args.worker_repeat, args.worker_default_malloc)))
         return 0
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     for n in args.sizes:
         folder = run_folder(n)
         out = subprocess.run([sys.executable, __file__, "--child", str(folder), "--repeat", str(args.repeat),
-                              "--worker-repeat", str(args.worker_repeat)],
+                              "--worker-repeat", str(args.worker_repeat),
+                              *(["--worker-default-malloc"] if args.worker_default_malloc else [])],
                              check=True, capture_output=True, text=True).stdout
         r = json.loads(out.strip().splitlines()[-1])
         print(f"{n:,} epochs: velocity table {r['rows']:,} rows x {r['columns']} columns; "
@@ -283,13 +294,15 @@ def main(argv=None) -> int:
                   f"+{f[2]:4.0f} MB peak | warm x{len(w)}: wall {statistics.median(wall):5.2f} s "
                   f"({min(wall):.2f}-{max(wall):.2f}), CPU {statistics.median(cpu):5.2f} s, +{mem:4.0f} MB peak"
                   f" | PNG {r[name]['png_kb']:.0f} kB")
-        for wk in r.get("worker") or ():
+        for i, wk in enumerate(r.get("worker") or ()):
             tr, ts = wk["trajectory"], wk["timeseries"]
             print(f"  both through the warm figure worker: submit wall {wk['submit'][0]:.3f} s, CPU "
                   f"{wk['submit'][1]:.3f} s here; both drawn (submit to collect) {wk['both']:.2f} s "
-                  f"(in the worker: trajectory wall {tr['wall']:.2f} s, CPU {tr['cpu']:.2f} s;"
-                  f" timeseries wall {ts['wall']:.2f} s, CPU {ts['cpu']:.2f} s); "
-                  f"worker processes' peak RSS {wk['peak_mb']:.0f} MB")
+                  f"(in the worker: trajectory wall {tr['wall']:.2f} s, CPU {tr['cpu']:.2f} s, of which sys "
+                  f"{tr['sys']:.2f} s, {tr['faults']} page faults; timeseries wall {ts['wall']:.2f} s, CPU "
+                  f"{ts['cpu']:.2f} s, sys {ts['sys']:.2f} s, {ts['faults']} faults); "
+                  f"worker processes' peak RSS {wk['peak_mb']:.0f} MB"
+                  + (" (forked after the tables were read: they count in it)" if i else ""))
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 

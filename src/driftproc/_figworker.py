@@ -135,11 +135,39 @@ def _serve_jobs(conn, warm_now: bool = True) -> None:  # pragma: no cover - runs
     except Exception as e:  # noqa: BLE001 - cannot read the jobs: the parent draws them all
         conn.send(("unpack-failed", repr(e)))
         return
+    _keep_freed_memory()
     results = _run_jobs(jobs)
     try:
         conn.send(("done", results))
     except Exception:  # noqa: BLE001 - an unpicklable error: send its text
         conn.send(("done", _picklable(results)))
+
+
+#: glibc's ``mallopt`` parameters (malloc.h)
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+
+
+def _keep_freed_memory() -> bool:
+    """Make glibc keep the memory freed in this process for its next allocations (False elsewhere).
+
+    A figure of 1e6 epochs makes and frees dozens of 1-8 MB temporaries.  By default glibc maps
+    the first ones afresh and gives back (trims) freed memory at the top of its heap, so each
+    new temporary is page-faulted in again: a third of the thinning of the time series' lines
+    was the kernel zeroing pages (20 ms a line, 13 ms with the memory kept).  The child draws
+    once and exits, so what it keeps is returned then; its peak is what its largest figure holds.
+    """
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # not glibc
+        return False
+    mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
+    mallopt.restype = ctypes.c_int
+    # arrays up to 32 MB (glibc's largest threshold) from the heap; freed memory never trimmed
+    return bool(mallopt(_M_MMAP_THRESHOLD, 32 << 20)) and bool(mallopt(_M_TRIM_THRESHOLD, (1 << 31) - 1))
 
 
 def _pack(jobs) -> tuple[bytes, list[memoryview]]:

@@ -206,13 +206,17 @@ def wrap_to_width(text: Text, max_px: float, m: Measure, source: str | None = No
 
 
 def legend_below(fig, handles, m: Measure, **kw):
-    """``fig``'s legend centred at its foot, without a frame: in one row, or as many as fit the figure's width."""
+    """``fig``'s legend centred at its foot, without a frame: in one row, or as many as fit the figure's width.
+
+    Returns the legend and its window extent.
+    """
     ncol = max(len(handles), 1)
     room = fig.bbox.width - 2 * PAD_PT * m.px_pt
     while True:
         leg = fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=ncol, frameon=False, **kw)
-        if ncol == 1 or leg.get_window_extent(m.renderer).width <= room:
-            return leg
+        box = leg.get_window_extent(m.renderer)
+        if ncol == 1 or box.width <= room:
+            return leg, box
         leg.remove()
         ncol = (ncol + 1) // 2
 

@@ -327,7 +327,7 @@ def _lay_out(fig, axes: list, *, handles=(), title: str | None = None) -> None:
         return
     foot = pad
     if handles:
-        foot = legend_below(fig, handles, m, fontsize=8).get_window_extent(m.renderer).y1 + LEGEND_GAP_PT * m.px_pt
+        foot = legend_below(fig, handles, m, fontsize=8)[1].y1 + LEGEND_GAP_PT * m.px_pt
     n = len(axes)
     gap0 = (PANEL_GAP_PT + tick_out_pt("x")) * m.px_pt  # an upper panel's time ticks (without labels) and room
     # a drifter's name longer than its panel is tall is broken into lines (the label is centred on the panel)

@@ -437,8 +437,7 @@ def _lay_out(fig, ax, cb, handles, origin) -> None:
     m = Measure(fig)
     W, H = fig.bbox.width, fig.bbox.height
     pad = PAD_PT * m.px_pt
-    leg = legend_below(fig, handles, m, fontsize=8)
-    foot = leg.get_window_extent(m.renderer).y1 + LEGEND_GAP_PT * m.px_pt  # the x axis' band starts here
+    foot = legend_below(fig, handles, m, fontsize=8)[1].y1 + LEGEND_GAP_PT * m.px_pt  # the x axis' band starts here
     cax = cb.ax
     texts = [t.get_text() for t in (ax.title, ax.yaxis.label, ax.xaxis.label)]  # as given, before any line break
 
