@@ -211,6 +211,27 @@ def test_thin_line_keeps_every_extreme_and_never_joins_a_break():
         assert y[d].min() == y[p].min() and y[d].max() == y[p].max()
 
 
+def test_thin_lines_are_each_line_thinned_alone():
+    from driftproc.plots.timeseries import thin_lines
+
+    rng = np.random.default_rng(7)
+    n = 30_000
+    t = np.cumsum(rng.integers(1, 3, n)) * 1_000_000_000
+    brk = rng.random(n) < 0.001
+    speed = np.abs(np.cumsum(rng.normal(size=n)))
+    speed[rng.random(n) < 0.002] = np.nan
+    u = np.where(np.isnan(speed), np.nan, rng.normal(size=n))  # missing where the speed is: shares its chunks
+    v = rng.normal(size=n)  # missing elsewhere: its own
+    v[::977] = np.nan
+    for kw in ({"t_ns": t, "bin_ns": 40e9}, {}):
+        got = thin_lines([speed, u, v], brk, max_points=3000, **kw)
+        for y, (rows, starts) in zip((speed, u, v), got):
+            want = thin_line(y, brk, max_points=3000, **kw)
+            np.testing.assert_array_equal(rows, want[0])
+            np.testing.assert_array_equal(starts, want[1])
+            assert rows.size < n / 2  # thinned
+
+
 def test_a_long_record_is_drawn_with_its_extremes():
     df = _table(names=("D01",))
     big = pd.concat([df] * 200, ignore_index=True)

@@ -25,7 +25,7 @@ from driftproc.plots.data import FigureData, figure_data, utc_ns
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["event_spans", "plot_timeseries", "runs", "save_timeseries_figure", "thin_line"]
+__all__ = ["event_spans", "plot_timeseries", "runs", "save_timeseries_figure", "thin_line", "thin_lines"]
 
 
 #: what a figure of an empty velocity table says instead
@@ -104,16 +104,55 @@ def thin_line(y: np.ndarray, brk: np.ndarray, *, max_points: int, t_ns: np.ndarr
     >>> thin_line(np.r_[0.0, 9, 1, 2, 3, -9, 4, 5, 6], np.zeros(9, bool), max_points=4, t_ns=t, bin_ns=45)[0].tolist()
     [0, 1, 4, 5, 8]
     """
-    y = np.asarray(y, dtype=float)
-    rows = np.flatnonzero(np.isfinite(y))
+    return thin_lines([y], brk, max_points=max_points, t_ns=t_ns, bin_ns=bin_ns)[0]
+
+
+def thin_lines(ys, brk: np.ndarray, *, max_points: int, t_ns: np.ndarray | None = None,
+               bin_ns: float = 0.0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`thin_line` of each line of ``ys`` (one drifter's speed and components: the same rows).
+
+    Lines missing the same values (as the speed and the components usually are) share their
+    pieces and chunks, found once; only each chunk's lowest and highest rows are each line's own.
+
+    >>> ys = [np.r_[0.0, 9, 1, 2, 3, -9, 4, 5, 6], np.r_[5.0, 1, 2, 8, 3, 0, 4, 5, 7]]
+    >>> [rows.tolist() for rows, _ in thin_lines(ys, np.zeros(9, bool), max_points=4)]
+    [[0, 1, 5, 8], [0, 3, 5, 8]]
+    """
+    out: list[tuple[np.ndarray, np.ndarray]] = []
+    last = None  # the previous line's finite mask, rows, starts and chunk starts (None: not thinned)
+    for y in ys:
+        y = np.asarray(y, dtype=float)
+        fin = np.isfinite(y)
+        if last is None or not np.array_equal(fin, last[0]):
+            last = (fin, *_chunks(fin, brk, max_points=max_points, t_ns=t_ns, bin_ns=bin_ns))
+        _, rows, starts, cs = last
+        if cs is None:
+            out.append((rows, starts))
+            continue
+        yv = y[rows]
+        ce = np.r_[cs[1:], rows.size]  # chunk ends (exclusive)
+        keep = np.zeros(rows.size, bool)
+        keep[cs] = keep[ce - 1] = True
+        size = ce - cs
+        for ext in (np.minimum, np.maximum):  # a chunk's first row at its lowest (highest) value
+            at = np.flatnonzero(yv == np.repeat(ext.reduceat(yv, cs), size))
+            keep[at[np.searchsorted(at, cs)]] = True
+        kept = np.flatnonzero(keep)
+        out.append((rows[kept], starts[kept]))
+    return out
+
+
+def _chunks(fin: np.ndarray, brk: np.ndarray, *, max_points: int, t_ns: np.ndarray | None,
+            bin_ns: float) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """A line's finite rows, where it breaks, and the first row of each chunk (None: draw every row)."""
+    rows = np.flatnonzero(fin)
     if not rows.size:
-        return rows, np.zeros(0, bool)
+        return rows, np.zeros(0, bool), None
     starts = np.asarray(brk, dtype=bool)[rows]
     starts[1:] |= rows[1:] != rows[:-1] + 1
     starts[0] = True
     if rows.size <= max_points:
-        return rows, starts
-    yv = y[rows]
+        return rows, starts, None
     if t_ns is not None and bin_ns > 0:  # chunks: the rows of a piece in one time bin
         b = np.asarray(t_ns, dtype=np.int64)[rows] // max(int(bin_ns), 1)
         new = starts.copy()
@@ -125,16 +164,7 @@ def thin_line(y: np.ndarray, brk: np.ndarray, *, max_points: int, t_ns: np.ndarr
         pos = np.arange(rows.size) - np.flatnonzero(starts)[piece]  # position inside its piece
         new = starts | (pos % k == 0)
         del piece, pos
-    cs = np.flatnonzero(new)  # chunk starts
-    ce = np.r_[cs[1:], rows.size]  # chunk ends (exclusive)
-    size = ce - cs
-    keep = np.zeros(rows.size, bool)
-    keep[cs] = keep[ce - 1] = True
-    for ext in (np.minimum, np.maximum):  # a chunk's first row at its lowest (highest) value
-        at = np.flatnonzero(yv == np.repeat(ext.reduceat(yv, cs), size))
-        keep[at[np.searchsorted(at, cs)]] = True
-    kept = np.flatnonzero(keep)
-    return rows[kept], starts[kept]
+    return rows, starts, np.flatnonzero(new)
 
 
 def _broken(t: np.ndarray, y: np.ndarray, rows: np.ndarray, starts: np.ndarray):
@@ -251,10 +281,10 @@ def plot_timeseries(
         brk = np.r_[True, seg[1:] != seg[:-1]] | (seg < 0)  # never join across a gap
         ok = seg >= 0
         ax.axhline(0.0, color="0.6", lw=0.6, zorder=1)
-        for col, colour, lw, label, z in (("speed", "0.15", 1.1, "speed", 3), (c1, "tab:blue", 0.9, l1, 2),
-                                          (c2, "tab:orange", 0.9, l2, 2)):
-            y = np.where(ok, cols[col][rows], np.nan) if col in cols else np.full(t.size, np.nan)
-            drawn = thin_line(y, brk, max_points=max_points, t_ns=t_ns, bin_ns=bin_ns)
+        styles = (("speed", "0.15", 1.1, "speed", 3), (c1, "tab:blue", 0.9, l1, 2), (c2, "tab:orange", 0.9, l2, 2))
+        ys = [np.where(ok, cols[col][rows], np.nan) if col in cols else np.full(t.size, np.nan) for col, *_ in styles]
+        for y, drawn, (_, colour, lw, label, z) in zip(
+                ys, thin_lines(ys, brk, max_points=max_points, t_ns=t_ns, bin_ns=bin_ns), styles):
             ax.plot(*_broken(t, y, *drawn), color=colour, lw=lw, label=label, zorder=z)
         events.append((t_ns, [(flags[c][rows], colour, alpha) for c, colour, alpha in
                               (("edge", "0.5", 0.18), ("surfing", "tab:red", 0.28)) if c in flags]))
