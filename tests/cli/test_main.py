@@ -1,0 +1,40 @@
+"""The console script's entry point (:func:`driftproc.cli.main.main`)."""
+
+import gc
+
+import pytest
+
+from driftproc import __version__
+from driftproc.cli import main as main_mod
+
+
+@pytest.fixture
+def unfrozen():
+    gc.unfreeze()
+    yield
+    gc.unfreeze()  # the rest of the test session collects as usual
+
+
+@pytest.mark.parametrize("argv, code", [(["--version"], 0), (["no-such-command"], 2)])
+def test_main_exits_with_the_commands_code_and_freezes_gc(monkeypatch, capsys, unfrozen, argv, code):
+    monkeypatch.setattr("sys.argv", ["driftproc", *argv])
+    monkeypatch.setattr("driftproc._jit.skip_numba_extensions", lambda: None)  # leave this process's numba be
+    with pytest.raises(SystemExit) as e:
+        main_mod.main()
+    assert e.value.code == code
+    # the shutdown's collections skip what the command loaded, whether it succeeded or not
+    assert gc.get_freeze_count() > 0
+    if code == 0:
+        assert __version__ in capsys.readouterr().out
+
+
+def test_quick_exit_keeps_collecting_new_garbage(unfrozen):
+    main_mod._quick_exit()
+
+    class Cycle:
+        pass
+
+    a = Cycle()
+    a.self = a
+    del a
+    assert gc.collect() >= 1  # objects made after the freeze are still collected
