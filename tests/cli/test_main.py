@@ -11,8 +11,10 @@ from driftproc.cli import main as main_mod
 @pytest.fixture
 def unfrozen():
     gc.unfreeze()
+    threshold = gc.get_threshold()
     yield
     gc.unfreeze()  # the rest of the test session collects as usual
+    gc.set_threshold(*threshold)
 
 
 @pytest.mark.parametrize("argv, code", [(["--version"], 0), (["no-such-command"], 2)])
@@ -24,6 +26,7 @@ def test_main_exits_with_the_commands_code_and_freezes_gc(monkeypatch, capsys, u
     assert e.value.code == code
     # the shutdown's collections skip what the command loaded, whether it succeeded or not
     assert gc.get_freeze_count() > 0
+    assert gc.get_threshold()[0] == main_mod.GC_THRESHOLD0
     if code == 0:
         assert __version__ in capsys.readouterr().out
 

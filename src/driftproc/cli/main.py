@@ -176,10 +176,24 @@ def main() -> None:
     from driftproc._jit import skip_numba_extensions
 
     skip_numba_extensions()
+    _fewer_collections()
     try:
         cli()
     finally:
         _quick_exit()
+
+
+#: allocations between two collections of the youngest generation while a command runs (Python's
+#: default is 700): its imports make ~70,000 objects that live to the end, so at 700 a 1,000-fix
+#: ``run`` spent 0.08-0.09 s in 190 collections (0.13 s at 1e6 epochs), at 10,000 0.03-0.04 s in
+#: 13.  Reference cycles still go within 10,000 allocations; arrays are freed by reference counting.
+GC_THRESHOLD0 = 10_000
+
+
+def _fewer_collections() -> None:
+    import gc
+
+    gc.set_threshold(GC_THRESHOLD0, *gc.get_threshold()[1:])
 
 
 def _quick_exit() -> None:
