@@ -535,6 +535,8 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
         reports: dict[str, dict] = {}
         df, meta = res.track, res.meta
         gaps_df = marks = None
+        jobs: list = []
+        sent = False
         if keep_stages:
             p = out / ingest.file
             pending.append(("ingest", p, pool.submit(_write, res.track, p, res.meta, paths)))
@@ -560,9 +562,15 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
                 gaps_df = None
             stage_text[name] = spec.format_report(reports[name])
             log.info("%s", stage_text[name])
-            if keep_stages or name == processing_stages()[-1]:
+            last = name == processing_stages()[-1]
+            if last and figure:
+                # the worker draws from here on, while this process writes the velocity file and
+                # the summary (sent before the write is queued: the write's table conversion
+                # holds the GIL, and the figures are the run's longest task)
+                jobs = _figure_jobs(out, df, marks, spikes, len(ing_sum), res.windows, paths, local_frame, meta)
+                sent = worker is not None and worker.submit(jobs)
+            if keep_stages or last:
                 p = out / spec.file
-                last = name == processing_stages()[-1]
                 pending.append((name, p, pool.submit(_write, df, p, meta, [], last)))
             release_free_memory()  # the previous stage's table is gone: give its pages back
             step(name)
@@ -574,11 +582,8 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
             atomic_write(out / "summary.txt", lambda f: f.write((text + "\n").encode()))
         except DriftprocError as e:
             raise RunFailed(str(e), "summary", str(out / "summary.txt")) from None
-        if figure:
-            jobs = _figure_jobs(out, frames["velocity"], marks, spikes, summary, paths, local_frame, meta)
-            sent = worker is not None and worker.submit(jobs)
-            if not sent:
-                _draw(jobs, {})
+        if figure and not sent:  # no worker: drawn here, while the velocity file is written
+            _draw(jobs, {})
         while pending:  # the velocity file: raise its error here, if any
             _wait(*pending.pop(0))
         if figure:
@@ -655,14 +660,19 @@ def _spike_fixes(track):
     return track.loc[rows] if rows.any() else None
 
 
-def _figure_jobs(out: Path, velocity, marks, spikes, summary: dict, inputs, local_frame: bool, meta) -> list:
-    """The run's figures as ``(file name, draw function, args, kwargs)``."""
+def _figure_jobs(out: Path, velocity, marks, spikes, n_drifters: int, windows_used, inputs, local_frame: bool,
+                 meta) -> list:
+    """The run's figures as ``(file name, draw function, args, kwargs)``.
+
+    ``n_drifters`` is the number of drifters in the summary (the title's), ``windows_used`` the
+    in-water windows of the summary (shaded on the time series).
+    """
     from driftproc.plots.data import figure_data
     from driftproc.plots.timeseries import save_timeseries_figure
     from driftproc.plots.trajectory import save_trajectory_figure
 
-    title = f"{len(summary['drifters'])} drifter(s), {Path(str(inputs[0])).name}"
-    windows = [(w["drifter"], w["start"], w["end"]) for w in summary.get("windows") or []] or None
+    title = f"{n_drifters} drifter(s), {Path(str(inputs[0])).name}"
+    windows = [(w["drifter"], w["start"], w["end"]) for w in windows_used or []] or None
     common = {"local": local_frame, "title": title}
     # the columns drawn, as numpy arrays: the figure worker draws them without importing pandas
     data = figure_data(velocity, surfing=marks, spikes=spikes)
