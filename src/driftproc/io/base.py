@@ -164,7 +164,12 @@ def raw_columns(n: int, *, time_ns: np.ndarray | None = None, **cols) -> dict[st
 
 
 def columns_to_frame(cols: dict) -> pd.DataFrame:
-    """A DataFrame of columns: ``datetime64[ns]`` -> ``datetime64[ns, UTC]``, :class:`Codes` -> ``str``."""
+    """A DataFrame of columns: ``datetime64[ns]`` -> ``datetime64[ns, UTC]``, :class:`Codes` -> ``str``.
+
+    The numpy columns become the DataFrame's own, not copied (one block each: pandas' default
+    stacks same-dtype columns into 2-D blocks, a copy of the whole table, 0.05-0.16 s and 100 MB
+    at 1e6 epochs); the caller must not write to them afterwards.
+    """
     import pandas as pd
 
     out = {}
@@ -178,7 +183,7 @@ def columns_to_frame(cols: dict) -> pd.DataFrame:
         else:  # a column a pandas reader made (kept as it was)
             out[c] = v.reset_index(drop=True) if isinstance(v, pd.Series) else v
     n = len(next(iter(cols.values()))) if cols else 0
-    return pd.DataFrame(out, index=pd.RangeIndex(n))
+    return pd.DataFrame(out, index=pd.RangeIndex(n), copy=False)
 
 
 def frame_to_columns(df: pd.DataFrame) -> dict[str, Any]:
