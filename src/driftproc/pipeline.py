@@ -468,7 +468,7 @@ def _start_figure_worker(paths: list[str]):
     if not worker_wanted(size):
         return None
     try:
-        return FigureWorker(warm_now=size <= WARM_NOW_MAX_BYTES)  # a large input's: after the ingest
+        return FigureWorker(warm_now=size <= WARM_NOW_MAX_BYTES)  # a large input's: after the parse
     except OSError as e:  # cannot fork (limits): draw in-process
         log.debug("no figure worker: %s", e)
         return None
@@ -482,7 +482,9 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
     # ingest first: nothing but the marker is written before the logs proved usable
     ingest = stage_spec("ingest")
     try:
-        res = ingest.load()(paths, config=tables["ingest"])
+        # a large input's figure process imports matplotlib once the logs are parsed: the parse
+        # keeps both cores busy, the QC, projection, windows and stages that follow only one
+        res = ingest.load()(paths, config=tables["ingest"], on_read=worker.warm if worker is not None else None)
     except ConfigError as e:  # a bad deployment sheet or ingest setting: a usage error
         _abandon(marker, created)
         sheet = tables["ingest"].deployments
@@ -501,8 +503,6 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
     stage_text = {"ingest": ingest.format_report(res)}
     log.info("%s", stage_text["ingest"])
     step("ingest")
-    if worker is not None:
-        worker.warm()  # the stages leave a core free for matplotlib's import (the parse kept both busy)
 
     from driftproc.stages.chain import apply_stage  # imports pandas (loaded meanwhile by `importer`)
 

@@ -154,6 +154,25 @@ def test_unreadable_files_reported_others_processed(tmp_path):
         ingest([empty])
 
 
+def test_on_read_called_once_after_the_logs_are_parsed(tmp_path, monkeypatch):
+    import driftproc.stages.ingest as ingest_mod
+
+    good = tmp_path / "good.nmea"
+    good.write_text(_log(["000001", "000002"]))
+    empty = tmp_path / "empty.nmea"
+    empty.write_bytes(b"")
+    events = []
+    real_qc = ingest_mod.qc_columns
+    monkeypatch.setattr(ingest_mod, "qc_columns", lambda *a, **k: (events.append("qc"), real_qc(*a, **k))[1])
+    res = ingest([good, empty], on_read=lambda: events.append("read"))
+    assert events == ["read", "qc"]  # once, after both files, before the QC
+    assert len(res.track) == 2
+    events.clear()
+    with pytest.raises(InputError, match="no readable input"):
+        ingest([empty], on_read=lambda: events.append("read"))
+    assert events == []  # nothing was read: not called
+
+
 def test_read_log_library_api(tmp_path):
     p = tmp_path / "D01.nmea"
     p.write_text(_log(["235959"], date="311220") + _log(["000000"], date="010121"))

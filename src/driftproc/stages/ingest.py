@@ -55,6 +55,8 @@ __all__ = ["IngestConfig", "IngestResult", "ingest", "read_log", "read_file", "f
            "apply_qc", "apply_windows", "expand_inputs", "WINDOW_MODES"]
 
 if TYPE_CHECKING:  # pandas only where a DataFrame is asked for (0.5-0.65 s of start-up)
+    from collections.abc import Callable
+
     import pandas as pd
 
 log = logging.getLogger(__name__)
@@ -780,6 +782,7 @@ def ingest(
     config: IngestConfig | dict | None = None,
     date: str | None = None,
     strict: bool = False,
+    on_read: Callable[[], None] | None = None,
 ) -> IngestResult:
     """Read raw logs (files or folders) into one track table.
 
@@ -796,6 +799,10 @@ def ingest(
         Overrides ``config.date``.
     strict : bool
         Raise on the first unreadable file instead of collecting it in ``errors``.
+    on_read : callable, optional
+        Called once, without arguments, when every log is read and parsed (before the QC,
+        projection and in-water windows), if any could be read.  ``driftproc run`` starts its
+        figure process's imports then: the parse keeps both cores busy, what follows one.
 
     Returns
     -------
@@ -814,13 +821,13 @@ def ingest(
     # the projection's pyproj (0.1 s of imports) loads on a second core while the logs are read
     importer = import_in_background(["pyproj"])
     try:
-        return _ingest(paths, cfg, fmt, date, strict)
+        return _ingest(paths, cfg, fmt, date, strict, on_read)
     finally:
         if importer is not None:
             importer.join()
 
 
-def _ingest(paths, cfg: IngestConfig, fmt, date, strict: bool) -> IngestResult:
+def _ingest(paths, cfg: IngestConfig, fmt, date, strict: bool, on_read=None) -> IngestResult:
     if fmt is not None or date is not None:
         cfg = IngestConfig(**{**asdict(cfg), **({"format": fmt} if fmt else {}),
                               **({"date": date} if date else {})})
@@ -862,6 +869,8 @@ def _ingest(paths, cfg: IngestConfig, fmt, date, strict: bool) -> IngestResult:
     if not parts:
         msg = "; ".join(m for _, m in errors) or "no input files"
         raise InputError(f"no readable input: {msg}")
+    if on_read is not None:
+        on_read()
     owners: dict[str, list[str]] = {}
     for fr in file_reports:
         for d in fr["drifters"]:
