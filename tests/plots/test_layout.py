@@ -255,3 +255,14 @@ def test_tick_labels_are_the_ones_the_draw_shows():
         assert labels == [t.get_text() for t in _drawn_tick_labels(axis)]
         assert max(len(s) for s in labels) >= 7  # 7-digit metres: the case the margins must hold
     plt.close(fig)
+
+
+def test_a_trajectory_drawn_into_given_axes_keeps_their_figure_layout():
+    """Given an axes, the figure is the caller's: its layout engine is left alone, the colour bar and legend
+    are made beside the axes as before (no measured margins)."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5), layout="constrained")
+    out = plot_trajectories(_data(), ax=axes[1], frame=FRAME, title="given axes")
+    assert out is fig and fig.get_layout_engine() is not None and len(fig.axes) == 3
+    assert not fig.legends and axes[1].get_legend() is not None
+    fig.canvas.draw()
+    plt.close(fig)
