@@ -311,14 +311,14 @@ def plot_trajectories(
     spike_xy = _spike_positions(data, fr)
     X, Y = _positions(data, fr)
     n = len(data)
-    ok = np.isfinite(X) & np.isfinite(Y)
-    if "rejected" in data:
-        ok &= ~data["rejected"]
+    fin = np.isfinite(X) & np.isfinite(Y)
+    ok = fin & ~data["rejected"] if "rejected" in data else fin
+    ext_fin = _extent(X, Y, fin)  # (x0, x1, y0, y1) of the finite positions, or None
+    ext_ok = _extent(X, Y, ok) if ok is not fin else ext_fin  # of the tracks drawn
     own_figure = ax is None
     if ax is None:  # the figure's shape follows the data's, so equal axes leave little blank space
-        fin = np.isfinite(X) & np.isfinite(Y)
-        w = np.ptp(X[fin]) if fin.any() else 1.0
-        h = np.ptp(Y[fin]) if fin.any() else 1.0
+        w = ext_fin[1] - ext_fin[0] if ext_fin else 1.0
+        h = ext_fin[3] - ext_fin[2] if ext_fin else 1.0
         ratio = float(np.clip(h / w, 0.35, 1.3)) if w > 0 else 1.0
         # no layout engine: _lay_out measures the margins (constrained layout cost most of the figure)
         fig, ax = plt.subplots(figsize=(8.5, 1.6 + 7.0 * ratio), dpi=110)
@@ -337,7 +337,8 @@ def plot_trajectories(
         same[1:] = (codes[1:] == codes[:-1]) & (seg[1:] == seg[:-1]) & ok[1:] & ok[:-1] & (seg[1:] >= 0)
     # half a pixel along the track, in metres (equal axes: the longer side fills its box)
     bb = ax.bbox
-    span = max(np.ptp(X[ok]) / max(bb.width, 1.0), np.ptp(Y[ok]) / max(bb.height, 1.0)) if ok.any() else 0.0
+    span = max((ext_ok[1] - ext_ok[0]) / max(bb.width, 1.0), (ext_ok[3] - ext_ok[2]) / max(bb.height, 1.0)) \
+        if ext_ok else 0.0
     a, b = _track_pieces(X, Y, same, step=0.5 * float(span), max_pieces=max_points)
     sa, sb = sp[a], sp[b]  # a piece's colour: its ends' mean speed, or the one end's that has one
     col = np.nan_to_num(np.where(np.isnan(sa), sb, np.where(np.isnan(sb), sa, 0.5 * (sa + sb))), nan=0.0)
@@ -376,7 +377,7 @@ def plot_trajectories(
         # a spike can lie kilometres off: the view fits the tracks, and the legend says when some lie beyond
         # (add_artist: drawn and clipped to the axes, not counted in the data limits)
         ax.add_artist(Line2D(*spike_xy, ls="", marker="+", color="k", ms=7, mew=1.2, zorder=4))
-        beyond = _beyond_view(spike_xy, X[ok], Y[ok])
+        beyond = _beyond_view(spike_xy, ext_ok)
         handles.append(Line2D([], [], ls="", marker="+", color="k", ms=7, mew=1.2,
                               label=f"rejected spike ({len(spike_xy[0])}"
                                     + ("; the far ones off the view)" if beyond else ")")))
@@ -490,16 +491,27 @@ def _first_last(codes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return present, starts[i_first], ends[i_last]
 
 
-def _beyond_view(xy, X, Y, pad: float = 0.05) -> int:
-    """How many points of ``xy`` lie outside the tracks' extent padded by ``pad`` of its span.
+def _extent(X: np.ndarray, Y: np.ndarray, mask: np.ndarray) -> tuple[float, float, float, float] | None:
+    """``(x0, x1, y0, y1)``: the smallest and largest ``X`` and ``Y`` where ``mask`` is true (None: nowhere).
 
-    >>> _beyond_view((np.array([0.5, 5.0]), np.array([0.5, 0.5])), np.array([0.0, 1.0]), np.array([0.0, 1.0]))
+    >>> _extent(np.array([3.0, 1.0, 9.0]), np.array([0.0, 2.0, 5.0]), np.array([True, True, False]))
+    (1.0, 3.0, 0.0, 2.0)
+    """
+    if not mask.any():
+        return None
+    x, y = X[mask], Y[mask]
+    return float(x.min()), float(x.max()), float(y.min()), float(y.max())
+
+
+def _beyond_view(xy, extent, pad: float = 0.05) -> int:
+    """How many points of ``xy`` lie outside the tracks' ``extent`` (:func:`_extent`) padded by ``pad`` of its span.
+
+    >>> _beyond_view((np.array([0.5, 5.0]), np.array([0.5, 0.5])), (0.0, 1.0, 0.0, 1.0))
     1
     """
-    fin = np.isfinite(X) & np.isfinite(Y)
-    if not fin.any():
+    if extent is None:
         return 0
-    x0, x1, y0, y1 = X[fin].min(), X[fin].max(), Y[fin].min(), Y[fin].max()
+    x0, x1, y0, y1 = extent
     px, py = pad * max(x1 - x0, 1.0), pad * max(y1 - y0, 1.0)
     x, y = np.asarray(xy[0], float), np.asarray(xy[1], float)
     inside = (x >= x0 - px) & (x <= x1 + px) & (y >= y0 - py) & (y <= y1 + py)
