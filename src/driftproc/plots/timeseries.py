@@ -352,7 +352,7 @@ def _lay_out(fig, axes: list, *, handles=(), title: str | None = None) -> None:
     if title:
         sup = fig.suptitle(title, y=1.0 - pad / H, va="top")
         wrap_to_width(sup, W - 2 * pad, m)
-        head += sup.get_window_extent(m.renderer).height + pad
+        head += sup.get_window_extent(m.renderer).height + 2 * pad  # as constrained layout put it
     if not axes:
         return
     foot = pad
