@@ -245,8 +245,8 @@ def plot_timeseries(
         fig, ax = plt.subplots(figsize=(10, 2.7), dpi=110)
         ax.set_axis_off()
         ax.text(0.5, 0.5, EMPTY_TEXT, ha="center", va="center", transform=ax.transAxes)
-        _lay_out(fig, [], title=title)
-        ax.set_position((0.0, 0.0, 1.0, 1.0))
+        head = _lay_out(fig, [], title=title)
+        ax.set_position((0.0, 0.0, 1.0, 1.0 - head / fig.bbox.height))  # the text centred below the title
         return fig
     (c1, l1), (c2, l2) = _components(data, local)
     win: dict[str, list] = {}
@@ -335,13 +335,13 @@ LEGEND_GAP_PT = 5.0
 PANEL_GAP_PT = 6.0
 
 
-def _lay_out(fig, axes: list, *, handles=(), title: str | None = None) -> None:
+def _lay_out(fig, axes: list, *, handles=(), title: str | None = None) -> float:
     """Place the panels (top to bottom, sharing the time axis), the title and the legend so that every text fits.
 
     Margins (px) from what is drawn in them: left the widest y tick labels and label of any panel
     (the panels align); below the time axis' tick labels, label or date and the legend; above
     the title; between panels their tick labels' overhangs and offset texts.  No layout engine
-    (:mod:`driftproc.plots._layout`).
+    (:mod:`driftproc.plots._layout`).  Returns the height (px) the title takes at the top.
     """
     from driftproc.plots._layout import PAD_PT, Measure, axis_band, converge, legend_below, tick_out_pt, wrap_to_width
 
@@ -354,7 +354,7 @@ def _lay_out(fig, axes: list, *, handles=(), title: str | None = None) -> None:
         wrap_to_width(sup, W - 2 * pad, m)
         head += sup.get_window_extent(m.renderer).height + 2 * pad  # as constrained layout put it
     if not axes:
-        return
+        return head
     foot = pad
     if handles:
         foot = legend_below(fig, handles, m, fontsize=8)[1].y1 + LEGEND_GAP_PT * m.px_pt
@@ -389,6 +389,7 @@ def _lay_out(fig, axes: list, *, handles=(), title: str | None = None) -> None:
 
     start = {"left": pad, "right": pad, "bottom": foot, "top": head, **{f"gap{i}": gap0 for i in range(n - 1)}}
     converge(place, start)
+    return head
 
 
 def _date_num(t_ns: np.ndarray) -> np.ndarray:
