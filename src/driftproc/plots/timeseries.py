@@ -119,27 +119,35 @@ def thin_lines(ys, brk: np.ndarray, *, max_points: int, t_ns: np.ndarray | None 
     [[0, 1, 5, 8], [0, 3, 5, 8]]
     """
     out: list[tuple[np.ndarray, np.ndarray]] = []
-    last = None  # the previous line's finite mask, rows, starts and chunk starts (None: not thinned)
+    shared = None
     for y in ys:
-        y = np.asarray(y, dtype=float)
-        fin = np.isfinite(y)
-        if last is None or not np.array_equal(fin, last[0]):
-            last = (fin, *_chunks(fin, brk, max_points=max_points, t_ns=t_ns, bin_ns=bin_ns))
-        _, rows, starts, cs = last
-        if cs is None:
-            out.append((rows, starts))
-            continue
-        yv = y[rows]
-        ce = np.r_[cs[1:], rows.size]  # chunk ends (exclusive)
-        keep = np.zeros(rows.size, bool)
-        keep[cs] = keep[ce - 1] = True
-        size = ce - cs
-        for ext in (np.minimum, np.maximum):  # a chunk's first row at its lowest (highest) value
-            at = np.flatnonzero(yv == np.repeat(ext.reduceat(yv, cs), size))
-            keep[at[np.searchsorted(at, cs)]] = True
-        kept = np.flatnonzero(keep)
-        out.append((rows[kept], starts[kept]))
+        drawn, shared = _thin(y, brk, max_points=max_points, t_ns=t_ns, bin_ns=bin_ns, shared=shared)
+        out.append(drawn)
     return out
+
+
+def _thin(y, brk, *, max_points, t_ns, bin_ns, shared=None):
+    """:func:`thin_line` of ``y``, reusing ``shared`` (the previous line's finite mask, rows, starts, chunks).
+
+    Returns the rows and starts drawn, and what the next line of the same rows may reuse.
+    """
+    y = np.asarray(y, dtype=float)
+    fin = np.isfinite(y)
+    if shared is None or not np.array_equal(fin, shared[0]):
+        shared = (fin, *_chunks(fin, brk, max_points=max_points, t_ns=t_ns, bin_ns=bin_ns))
+    _, rows, starts, cs = shared
+    if cs is None:
+        return (rows, starts), shared
+    yv = y[rows]
+    ce = np.r_[cs[1:], rows.size]  # chunk ends (exclusive)
+    keep = np.zeros(rows.size, bool)
+    keep[cs] = keep[ce - 1] = True
+    size = ce - cs
+    for ext in (np.minimum, np.maximum):  # a chunk's first row at its lowest (highest) value
+        at = np.flatnonzero(yv == np.repeat(ext.reduceat(yv, cs), size))
+        keep[at[np.searchsorted(at, cs)]] = True
+    kept = np.flatnonzero(keep)
+    return (rows[kept], starts[kept]), shared
 
 
 def _chunks(fin: np.ndarray, brk: np.ndarray, *, max_points: int, t_ns: np.ndarray | None,
@@ -281,11 +289,13 @@ def plot_timeseries(
         brk = np.r_[True, seg[1:] != seg[:-1]] | (seg < 0)  # never join across a gap
         ok = seg >= 0
         ax.axhline(0.0, color="0.6", lw=0.6, zorder=1)
-        styles = (("speed", "0.15", 1.1, "speed", 3), (c1, "tab:blue", 0.9, l1, 2), (c2, "tab:orange", 0.9, l2, 2))
-        ys = [np.where(ok, cols[col][rows], np.nan) if col in cols else np.full(t.size, np.nan) for col, *_ in styles]
-        for y, drawn, (_, colour, lw, label, z) in zip(
-                ys, thin_lines(ys, brk, max_points=max_points, t_ns=t_ns, bin_ns=bin_ns), styles):
+        shared = None  # the speed's pieces and chunks, which the components (missing the same values) reuse
+        for col, colour, lw, label, z in (("speed", "0.15", 1.1, "speed", 3), (c1, "tab:blue", 0.9, l1, 2),
+                                          (c2, "tab:orange", 0.9, l2, 2)):
+            y = np.where(ok, cols[col][rows], np.nan) if col in cols else np.full(t.size, np.nan)
+            drawn, shared = _thin(y, brk, max_points=max_points, t_ns=t_ns, bin_ns=bin_ns, shared=shared)
             ax.plot(*_broken(t, y, *drawn), color=colour, lw=lw, label=label, zorder=z)
+            del y
         events.append((t_ns, [(flags[c][rows], colour, alpha) for c, colour, alpha in
                               (("edge", "0.5", 0.18), ("surfing", "tab:red", 0.28)) if c in flags]))
         ax.set_ylabel(f"{name}\n(m s\u207b\u00b9)", fontsize=9)  # Unicode: mathtext's parser costs 0.1 s
