@@ -151,10 +151,13 @@ def _keep_freed_memory() -> bool:
     """Make glibc keep the memory freed in this process for its next allocations (False elsewhere).
 
     A figure of 1e6 epochs makes and frees dozens of 1-8 MB temporaries.  By default glibc maps
-    the first ones afresh and gives back (trims) freed memory at the top of its heap, so each
-    new temporary is page-faulted in again: a third of the thinning of the time series' lines
-    was the kernel zeroing pages (20 ms a line, 13 ms with the memory kept).  The child draws
-    once and exits, so what it keeps is returned then; its peak is what its largest figure holds.
+    the first ones afresh and gives back (trims) freed memory at the top of its heap, so new
+    temporaries are page-faulted in again.  Here arrays up to 32 MB (glibc's largest threshold)
+    come from the heap, and up to 64 MB free at its top are kept.  Measured at 1e6 epochs
+    (``bench_figures.py --worker-default-malloc`` for the comparison): 3,500-5,000 fewer page
+    faults a figure (8,000-11,500 against 12,500-15,700) and 0.02-0.04 s less system time each;
+    the worker processes hold 25-30 MB more at their peak, the run's process tree 40-55 MB more
+    (880 MB against 830-840).  The child draws once and exits, so what it keeps is returned then.
     """
     if not sys.platform.startswith("linux"):
         return False
@@ -166,8 +169,7 @@ def _keep_freed_memory() -> bool:
         return False
     mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
     mallopt.restype = ctypes.c_int
-    # arrays up to 32 MB (glibc's largest threshold) from the heap; freed memory never trimmed
-    return bool(mallopt(_M_MMAP_THRESHOLD, 32 << 20)) and bool(mallopt(_M_TRIM_THRESHOLD, (1 << 31) - 1))
+    return bool(mallopt(_M_MMAP_THRESHOLD, 32 << 20)) and bool(mallopt(_M_TRIM_THRESHOLD, 64 << 20))
 
 
 def _pack(jobs) -> tuple[bytes, list[memoryview]]:
