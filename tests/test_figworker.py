@@ -235,3 +235,30 @@ def test_jobs_the_child_cannot_read_are_drawn_in_process(monkeypatch):
     with FigureWorker(timeout_s=20) as w:
         assert w.submit([("a.png", print, (np.zeros(1 << 18),), {})])  # through the shared file
         assert w.collect() == {}  # the child answered that it could not: all drawn by the caller
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+@pytest.mark.parametrize("keep", [False, True])
+def test_the_drawing_processes_keep_freed_memory(keep):
+    """In a fresh process (the allocator's settings are the process's): four 8 MB temporaries made and
+    freed twice.  By default glibc gives the freed 32 MB back and faults them in again (about 2,000
+    pages); with _keep_freed_memory the second four reuse the first four's memory."""
+    code = f"""if True:
+        import resource
+        import numpy as np
+        from driftproc._figworker import _keep_freed_memory
+        if {keep}:
+            assert _keep_freed_memory()
+        a = np.ones(1_000_000); del a  # the first large free (glibc's threshold adapts)
+        xs = [np.ones(1_000_000) for _ in range(4)]; del xs
+        f = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        xs = [np.ones(1_000_000) for _ in range(4)]; del xs
+        print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f)
+    """
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    faults = int(out.stdout.split()[-1])
+    if keep:
+        assert faults < 100
+    elif faults < 1000:  # the control: what the setting changes, on the glibc it was measured on
+        pytest.skip(f"this allocator reuses freed memory by default ({faults} faults)")

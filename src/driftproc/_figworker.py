@@ -46,7 +46,8 @@ _ALIGN = 64
 #: columns they read, mapped from the shared file, and the drawing's temporaries), while the run
 #: holds its velocity table and writes it: the process tree peaks at 820-850 MB then, against
 #: 560-590 MB for the run alone (main of 2026-12-17 19:20; 810-840 MB against 700-730 MB before
-#: the stages were made leaner).  Both grow with the input; larger inputs were not measured.
+#: the stages were made leaner; 870-890 MB since the drawing processes keep freed memory,
+#: :func:`_keep_freed_memory`, 21:45).  Both grow with the input; larger inputs were not measured.
 MAX_INPUT_BYTES = 1 << 30
 
 
