@@ -248,12 +248,21 @@ def test_tick_labels_are_the_ones_the_draw_shows():
     from driftproc.plots._layout import tick_labels
 
     fig = plot_trajectories(_data(local=False, scale=1e4), local=False)
-    ax = fig.axes[0]
-    want = {axis: [(t[1]) for t in tick_labels(axis)] for axis in (ax.xaxis, ax.yaxis)}
+    ax, cax = fig.axes
+    want = {axis: [(t[1]) for t in tick_labels(axis)] for axis in (ax.xaxis, ax.yaxis, cax.yaxis)}
     fig.canvas.draw()
     for axis, labels in want.items():
         assert labels == [t.get_text() for t in _drawn_tick_labels(axis)]
-        assert max(len(s) for s in labels) >= 7  # 7-digit metres: the case the margins must hold
+    assert max(len(s) for s in want[ax.yaxis]) >= 7  # 7-digit metres: the case the margins must hold
+    plt.close(fig)
+    fig = plot_timeseries(_data(2, 400, dt_s=650.0), windows=_windows(_data(2, 400, dt_s=650.0)))
+    axes = fig.axes
+    want = {axis: [(t[1]) for t in tick_labels(axis)] for axis in (axes[-1].xaxis, axes[0].yaxis, axes[1].yaxis)}
+    offset = axes[-1].xaxis.get_major_formatter().get_offset()
+    fig.canvas.draw()
+    for axis, labels in want.items():
+        assert labels and labels == [t.get_text() for t in _drawn_tick_labels(axis)]
+    assert offset and offset == axes[-1].xaxis.offsetText.get_text()  # the date below the time axis
     plt.close(fig)
 
 
