@@ -499,8 +499,12 @@ def _extent(X: np.ndarray, Y: np.ndarray, mask: np.ndarray) -> tuple[float, floa
     """
     if not mask.any():
         return None
-    x, y = X[mask], Y[mask]
-    return float(x.min()), float(x.max()), float(y.min()), float(y.max())
+    out = []
+    for v in (X, Y):  # one masked copy at a time (8 MB each at 1e6 rows)
+        c = v[mask]
+        out += [float(c.min()), float(c.max())]
+        del c
+    return out[0], out[1], out[2], out[3]
 
 
 def _beyond_view(xy, extent, pad: float = 0.05) -> int:
