@@ -83,6 +83,61 @@ def test_the_child_runs_the_jobs_and_reports_each(monkeypatch, tmp_path):
     assert isinstance(done["b"], FileNotFoundError)  # the error comes back to be raised here
 
 
+def _pid_into(path):
+    path.write_text(str(os.getpid()))
+
+
+@pytest.mark.skipif(not CAN_FORK, reason="the worker forks (Linux)")
+@pytest.mark.parametrize("at_once", [True, False])
+def test_jobs_at_once_in_two_processes_else_one_after_the_other(monkeypatch, tmp_path, at_once):
+    monkeypatch.setattr(_figworker, "_warm", lambda: None)
+    with FigureWorker(timeout_s=60) as w:
+        child = w._proc.pid
+        assert w.submit([("a", _pid_into, (tmp_path / "a",), {}), ("b", _pid_into, (tmp_path / "b",), {})],
+                        at_once=at_once)
+        assert w.collect() == {"a": None, "b": None}
+    pids = {int((tmp_path / n).read_text()) for n in "ab"}
+    assert child in pids
+    assert len(pids) == (2 if at_once else 1)  # the second job in a fork of the child, or in the child
+
+
+def test_the_run_draws_large_tables_one_figure_after_the_other(monkeypatch, tmp_path):
+    """``run_deployment`` asks for the figures at once below AT_ONCE_MAX_ROWS rows, else one by one."""
+    from driftproc.pipeline import run_deployment
+
+    asked = []
+
+    class Recorder(FigureWorker):
+        def __init__(self, *a, **k):  # no child: the jobs are drawn in-process
+            pass
+
+        def warm(self):
+            pass
+
+        def submit(self, jobs, *, at_once=True):
+            asked.append(at_once)
+            return False
+
+        def close(self):
+            pass
+
+    from driftproc.synth.nmea import nmea_checksum
+
+    def nmea(body):
+        return f"${body}*{nmea_checksum(body):02X}\r\n"
+
+    monkeypatch.setattr("driftproc.pipeline._start_figure_worker", lambda paths: Recorder())
+    log = tmp_path / "D1.nmea"  # 60 s, 0.1 m north a second
+    log.write_text("".join(nmea(f"GPGGA,0000{i:02d}.00,3157.{i:04d},S,11545.0000,E,1,08,0.9,5.0,M,-30.0,M,,")
+                           + nmea(f"GPRMC,0000{i:02d}.00,A,3157.{i:04d},S,11545.0000,E,0.1,0.0,010324,,,A")
+                           for i in range(60)))
+    run_deployment([log], tmp_path / "a", config={"ingest": {"window": "none"}}, figure_worker=True)
+    monkeypatch.setattr(_figworker, "AT_ONCE_MAX_ROWS", 0)  # every table is large
+    run_deployment([log], tmp_path / "b", config={"ingest": {"window": "none"}}, figure_worker=True)
+    assert asked == [True, False]
+    assert (tmp_path / "b" / "trajectory.png").exists()  # drawn in-process when the worker declines
+
+
 @pytest.mark.skipif(not CAN_FORK, reason="the worker forks (Linux)")
 def test_a_dead_worker_answers_nothing(monkeypatch):
     monkeypatch.setattr(_figworker, "_warm", lambda: None)  # nothing to import: the child waits at once

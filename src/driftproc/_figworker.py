@@ -60,6 +60,16 @@ MAX_INPUT_BYTES = 1 << 30
 WARM_NOW_MAX_BYTES = 16 << 20
 
 
+#: tables of fewer rows than this have their figures drawn at once (the second in a fork of the
+#: worker), larger ones one after the other.  While the worker draws, the run writes the velocity
+#: file: three processes on two cores at 1e6 rows (the write's 0.45 s of CPU beside 0.3-0.4 s per
+#: figure), and the end of the run came 0.76 s (0.69-0.89) after the velocity stage when drawn one
+#: after the other against 0.88 s (0.75-1.04) at once (six alternated runs each, main of
+#: 2026-12-17 22:05); at 3e5 rows at once was faster (0.37 s against 0.46 s), the write being
+#: short there.  The crossover lies near 6e5 rows.
+AT_ONCE_MAX_ROWS = 600_000
+
+
 def worker_wanted(input_bytes: int) -> bool:
     """Whether a forked figure worker pays off and is safe: ``fork``, one thread, two cores, a size limit.
 
@@ -137,7 +147,7 @@ def _serve_jobs(conn, warm_now: bool = True) -> None:  # pragma: no cover - runs
         conn.send(("unpack-failed", repr(e)))
         return
     _keep_freed_memory()
-    results = _run_jobs(jobs)
+    results = _run_jobs(jobs, at_once=bool(msg[3]) if len(msg) > 3 else True)
     try:
         conn.send(("done", results))
     except Exception:  # noqa: BLE001 - an unpicklable error: send its text
@@ -220,7 +230,7 @@ def _unpack(conn, msg) -> list:
     Arrays sent through a shared file are views of its private mapping (copy on write: a draw
     that writes into an array changes only its own copy of those pages).
     """
-    kind, data, extra = msg
+    kind, data, extra = msg[:3]
     if kind == "jobs":
         return pickle.loads(data, buffers=extra)
     if kind != "jobs-shared":
@@ -258,15 +268,17 @@ def _picklable(results):
     return out
 
 
-def _run_jobs(jobs) -> list[tuple[str, BaseException | None]]:  # pragma: no cover - runs in the child
+def _run_jobs(jobs, at_once: bool = True) -> list[tuple[str, BaseException | None]]:  # pragma: no cover - child
     """Run the first job here and the others in a fork of this (warm) process, at the same time.
+
+    ``at_once=False`` runs them one after the other here (:data:`AT_ONCE_MAX_ROWS`: why).
 
     The fork costs a few milliseconds (matplotlib is already imported and its font loaded), and
     the two figures of a run then take the time of the slower one instead of both (measured on
     a 1,000-fix run: 0.28 s and 0.16 s).  A job whose fork fails to answer is left out of the
     result, so the parent draws it in-process.
     """
-    if len(jobs) < 2 or not hasattr(os, "fork"):
+    if len(jobs) < 2 or not at_once or not hasattr(os, "fork"):
         return [_run_one(j) for j in jobs]
     try:
         r, w = os.pipe()
@@ -340,8 +352,11 @@ class FigureWorker:
         except (OSError, ValueError) as e:
             log.debug("figure worker: %r", e)
 
-    def submit(self, jobs: list[tuple[str, Callable, tuple, dict[str, Any]]]) -> bool:
+    def submit(self, jobs: list[tuple[str, Callable, tuple, dict[str, Any]]], *, at_once: bool = True) -> bool:
         """Send the child ``(name, draw, args, kwargs)`` jobs: it runs ``draw(*args, **kwargs)`` for each.
+
+        ``at_once``: the jobs run at the same time (the second in a fork of the child), else one
+        after the other (:data:`AT_ONCE_MAX_ROWS`).
 
         The jobs are pickled with protocol 5 and their arrays' memory sent apart: in the message
         when they are small, else written once into an anonymous shared file (``memfd``) whose
@@ -353,13 +368,13 @@ class FigureWorker:
         try:
             data, raws = _pack(jobs)
             if sum(r.nbytes for r in raws) < SHARED_MIN_BYTES:
-                self._conn.send(("jobs", data, [bytearray(r) for r in raws]))
+                self._conn.send(("jobs", data, [bytearray(r) for r in raws], bool(at_once)))
             else:
                 from multiprocessing import reduction
 
                 fd, size, layout = _shared_file(raws)
                 try:
-                    self._conn.send(("jobs-shared", data, (size, layout)))
+                    self._conn.send(("jobs-shared", data, (size, layout), bool(at_once)))
                     reduction.send_handle(self._conn, fd, self._proc.pid)
                 finally:
                     os.close(fd)

@@ -476,6 +476,7 @@ def _start_figure_worker(paths: list[str]):
 
 def _run(paths, out, tables, source, names, created, marker, overwrite, figure, local_frame, keep_stages,
          keep_frames, step, worker) -> RunResult:
+    from driftproc._figworker import AT_ONCE_MAX_ROWS
     from driftproc._memory import release_free_memory
     from driftproc.io.stagefile import atomic_write, sha256_file, write_stage
 
@@ -568,7 +569,7 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
                 # the summary (sent before the write is queued: the write's table conversion
                 # holds the GIL, and the figures are the run's longest task)
                 jobs = _figure_jobs(out, df, marks, spikes, len(ing_sum), res.windows, paths, local_frame, meta)
-                sent = worker is not None and worker.submit(jobs)
+                sent = worker is not None and worker.submit(jobs, at_once=len(df) < AT_ONCE_MAX_ROWS)
             if keep_stages or last:
                 p = out / spec.file
                 pending.append((name, p, pool.submit(_write, df, p, meta, [], last)))
