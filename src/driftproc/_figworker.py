@@ -53,10 +53,10 @@ MAX_INPUT_BYTES = 1 << 30
 
 #: inputs up to this size (bytes of raw logs, about 110,000 epochs of NMEA GGA+RMC) have their worker
 #: import matplotlib at once (``FigureWorker(warm_now=True)``): their run is short and the import is
-#: its critical path.  Larger ones are better warmed after the ingest (:meth:`FigureWorker.warm`),
-#: whose parse keeps both cores busy (at 1e6 epochs for about 0.6 s, with the pandas and pyproj
-#: imports on threads besides), while the single-threaded stages that follow leave a core free for
-#: the import's 0.45 s of CPU (they take 0.4 s at 1e5 epochs, 0.75 s at 1e6).
+#: its critical path.  Larger ones are better warmed once the logs are parsed (:meth:`FigureWorker.warm`,
+#: which ``run`` passes as the ingest's ``on_read``): the parse keeps both cores busy (at 1e6 epochs
+#: for about 0.6 s, with the pandas and pyproj imports on threads besides), while the single-threaded
+#: QC, windows and stages that follow leave a core free for the import's 0.45 s of CPU.
 WARM_NOW_MAX_BYTES = 16 << 20
 
 
