@@ -154,33 +154,21 @@ def _serve_jobs(conn, warm_now: bool = True) -> None:  # pragma: no cover - runs
         conn.send(("done", _picklable(results)))
 
 
-#: glibc's ``mallopt`` parameters (malloc.h)
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
-
-
 def _keep_freed_memory() -> bool:
-    """Make glibc keep the memory freed in this process for its next allocations (False elsewhere).
+    """:func:`driftproc._memory.keep_freed_memory` in a drawing process (False where unavailable).
 
     A figure of 1e6 epochs makes and frees dozens of 1-8 MB temporaries.  By default glibc maps
     the first ones afresh and gives back (trims) freed memory at the top of its heap, so new
-    temporaries are page-faulted in again.  Here arrays up to 32 MB (glibc's largest threshold)
-    come from the heap, and up to 64 MB free at its top are kept.  Measured at 1e6 epochs
-    (``bench_figures.py --worker-default-malloc`` for the comparison): 3,500-5,000 fewer page
-    faults a figure (8,000-11,500 against 12,500-15,700) and 0.02-0.04 s less system time each;
-    the worker processes hold 25-30 MB more at their peak, the run's process tree 40-55 MB more
-    (880 MB against 830-840).  The child draws once and exits, so what it keeps is returned then.
+    temporaries are page-faulted in again.  Measured at 1e6 epochs (``bench_figures.py
+    --worker-default-malloc`` for the comparison): 3,500-5,000 fewer page faults a figure
+    (8,000-11,500 against 12,500-15,700) and 0.02-0.04 s less system time each; the worker
+    processes hold 25-30 MB more at their peak, the run's process tree 40-55 MB more (880 MB
+    against 830-840, figures drawn at once).  The child draws once and exits, so what it keeps is
+    returned then.
     """
-    if not sys.platform.startswith("linux"):
-        return False
-    try:
-        import ctypes
+    from driftproc._memory import keep_freed_memory
 
-        mallopt = ctypes.CDLL(None).mallopt
-    except (OSError, AttributeError):  # not glibc
-        return False
-    mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
-    mallopt.restype = ctypes.c_int
-    return bool(mallopt(_M_MMAP_THRESHOLD, 32 << 20)) and bool(mallopt(_M_TRIM_THRESHOLD, 64 << 20))
+    return keep_freed_memory()
 
 
 def _pack(jobs) -> tuple[bytes, list[memoryview]]:

@@ -19,22 +19,45 @@ import ctypes
 import functools
 import sys
 
-__all__ = ["release_free_memory"]
+__all__ = ["keep_freed_memory", "release_free_memory"]
 
 
 @functools.cache
-def _malloc_trim():
+def _libc(name: str, argtypes: tuple, restype=ctypes.c_int):
+    """The C library function ``name`` through ctypes, or None (not Linux, or not glibc)."""
     if not sys.platform.startswith("linux"):
         return None
     try:
         # the process's own symbols (libc is linked in); ctypes.util.find_library would run
         # `ldconfig -p` in a subprocess, 33 ms per run
-        trim = ctypes.CDLL(None).malloc_trim
+        fn = getattr(ctypes.CDLL(None), name)
     except (OSError, AttributeError):  # not glibc
         return None
-    trim.argtypes = [ctypes.c_size_t]
-    trim.restype = ctypes.c_int
-    return trim
+    fn.argtypes = list(argtypes)
+    fn.restype = restype
+    return fn
+
+
+def _malloc_trim():
+    return _libc("malloc_trim", (ctypes.c_size_t,))
+
+
+#: glibc's ``mallopt`` parameters (malloc.h)
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+
+
+def keep_freed_memory() -> bool:
+    """Make glibc keep the memory freed in this process for its next allocations (False elsewhere).
+
+    Arrays up to 32 MB (glibc's largest mmap threshold) then come from the heap, and up to 64 MB
+    free at its top are kept, so a process that makes and frees many 1-8 MB temporaries does not
+    page-fault them in afresh each time.  For a short-lived process (the figure worker,
+    :mod:`driftproc._figworker`, which exits once it has drawn: what it keeps is returned then).
+    """
+    mallopt = _libc("mallopt", (ctypes.c_int, ctypes.c_int))
+    if mallopt is None:
+        return False
+    return bool(mallopt(_M_MMAP_THRESHOLD, 32 << 20)) and bool(mallopt(_M_TRIM_THRESHOLD, 64 << 20))
 
 
 def release_free_memory() -> bool:
