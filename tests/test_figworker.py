@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 
 import pyarrow.parquet as pq
 import pytest
@@ -136,6 +137,30 @@ def test_the_run_draws_large_tables_one_figure_after_the_other(monkeypatch, tmp_
     run_deployment([log], tmp_path / "b", config={"ingest": {"window": "none"}}, figure_worker=True)
     assert asked == [True, False]
     assert (tmp_path / "b" / "trajectory.png").exists()  # drawn in-process when the worker declines
+
+
+@pytest.mark.skipif(not CAN_FORK, reason="the worker forks (Linux)")
+def test_close_ends_an_idle_child_through_the_pipe(monkeypatch):
+    monkeypatch.setattr(_figworker, "_warm", lambda: None)
+    w = FigureWorker(timeout_s=20)
+    t = time.perf_counter()
+    w.close()  # a failed run closes a worker it sent nothing
+    assert w._proc.exitcode == 0  # it saw the pipe end: not killed after close()'s 5 s wait
+    assert time.perf_counter() - t < 3
+
+
+@pytest.mark.skipif(not CAN_FORK, reason="the worker forks (Linux)")
+def test_submit_does_not_wait_for_a_child_still_warming(monkeypatch, tmp_path):
+    import numpy as np
+
+    monkeypatch.setattr(_figworker, "_warm", lambda: time.sleep(3))  # matplotlib's import, slowly
+    with FigureWorker(timeout_s=60) as w:
+        t = time.perf_counter()
+        # 320 kB of columns: more than a socket's send buffer holds, so not in the message itself
+        assert w.submit([("a", _sum_into, (tmp_path / "a.txt", np.ones(40_000), 2.0), {})])
+        assert time.perf_counter() - t < 1.5
+        assert w.collect() == {"a": None}
+    assert (tmp_path / "a.txt").read_text() == "80000.0"
 
 
 @pytest.mark.skipif(not CAN_FORK, reason="the worker forks (Linux)")

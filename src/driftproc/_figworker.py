@@ -35,8 +35,10 @@ log = logging.getLogger(__name__)
 
 __all__ = ["FigureWorker", "MAX_INPUT_BYTES", "WARM_NOW_MAX_BYTES", "worker_wanted"]
 
-#: jobs whose arrays hold at least this many bytes reach the child through a shared file
-SHARED_MIN_BYTES = 1 << 20
+#: jobs whose arrays hold at least this many bytes reach the child through a shared file; smaller
+#: ones go in the message, which then fits a Unix socket's send buffer (208 kB by default on
+#: Linux), so that :meth:`FigureWorker.submit` never waits for a child still importing matplotlib
+SHARED_MIN_BYTES = 64 << 10
 #: alignment (bytes) of each array in the shared file
 _ALIGN = 64
 
@@ -47,7 +49,9 @@ _ALIGN = 64
 #: holds its velocity table and writes it: the process tree peaks at 820-850 MB then, against
 #: 560-590 MB for the run alone (main of 2026-12-17 19:20; 810-840 MB against 700-730 MB before
 #: the stages were made leaner; 870-890 MB since the drawing processes keep freed memory,
-#: :func:`_keep_freed_memory`, 21:45).  Both grow with the input; larger inputs were not measured.
+#: :func:`_keep_freed_memory`, 21:45; 750-775 MB since, from :data:`AT_ONCE_MAX_ROWS` rows, the
+#: child draws the figures one after the other, without a fork, 22:10).  Both grow with the input;
+#: larger inputs were not measured.
 MAX_INPUT_BYTES = 1 << 30
 
 
@@ -115,7 +119,9 @@ def _warm() -> None:
     plt.close(fig)
 
 
-def _serve(conn, warm_now: bool = True) -> None:  # pragma: no cover - runs in the child
+def _serve(conn, warm_now: bool = True, parent_end=None) -> None:  # pragma: no cover - runs in the child
+    if parent_end is not None:  # the fork's copy of the parent's end: closed, so that the parent's
+        parent_end.close()      # close() reaches this child as the end of the pipe
     try:
         _serve_jobs(conn, warm_now)
     except KeyboardInterrupt:  # Ctrl-C reaches the whole process group: the parent reports it
@@ -147,7 +153,7 @@ def _serve_jobs(conn, warm_now: bool = True) -> None:  # pragma: no cover - runs
         conn.send(("unpack-failed", repr(e)))
         return
     _keep_freed_memory()
-    results = _run_jobs(jobs, at_once=bool(msg[3]) if len(msg) > 3 else True)
+    results = _run_jobs(jobs, at_once=bool(msg[3]))
     try:
         conn.send(("done", results))
     except Exception:  # noqa: BLE001 - an unpicklable error: send its text
@@ -218,7 +224,7 @@ def _unpack(conn, msg) -> list:
     Arrays sent through a shared file are views of its private mapping (copy on write: a draw
     that writes into an array changes only its own copy of those pages).
     """
-    kind, data, extra = msg[:3]
+    kind, data, extra, _ = msg  # the last item: at_once
     if kind == "jobs":
         return pickle.loads(data, buffers=extra)
     if kind != "jobs-shared":
@@ -318,7 +324,7 @@ class FigureWorker:
                 pass
         ctx = multiprocessing.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, bool(warm_now)), daemon=True,
+        self._proc = ctx.Process(target=_serve, args=(child, bool(warm_now), self._conn), daemon=True,
                                  name="driftproc-figures")
         self._proc.start()
         child.close()

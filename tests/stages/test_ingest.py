@@ -173,6 +173,19 @@ def test_on_read_called_once_after_the_logs_are_parsed(tmp_path, monkeypatch):
     assert events == []  # nothing was read: not called
 
 
+def test_track_shares_the_columns_memory(tmp_path):
+    """``track`` is built from ``columns`` without a copy (a 1e6-epoch table is ~100 MB): pinned,
+    since an edit in place of one shows in the other (the docstring says so)."""
+    p = tmp_path / "D01.nmea"
+    p.write_text(_log(["000001", "000002", "000003"]))
+    res = ingest([p])
+    for c in ("lat", "easting", "flag", "rejected"):
+        assert np.shares_memory(res.track[c].to_numpy(), res.columns[c]), c
+    own = res.track.copy()
+    own.loc[0, "lat"] = 0.0
+    assert res.columns["lat"][0] != 0.0  # a copy is the caller's own
+
+
 def test_read_log_library_api(tmp_path):
     p = tmp_path / "D01.nmea"
     p.write_text(_log(["235959"], date="311220") + _log(["000000"], date="010121"))

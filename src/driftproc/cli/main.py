@@ -170,8 +170,10 @@ def main() -> None:
     """The ``driftproc`` console script: :func:`cli` in a process of its own.
 
     A process that is only a driftproc command loads no third-party numba extension
-    (:func:`driftproc._jit.skip_numba_extensions`); :func:`cli` called in-process (a test's
-    CliRunner, a notebook) leaves the caller's numba as it is.
+    (:func:`driftproc._jit.skip_numba_extensions`), collects garbage less often and freezes the
+    collector before it exits (:func:`_fewer_collections`, :func:`_quick_exit`); :func:`cli`
+    called in-process (a test's CliRunner, a notebook) leaves the caller's numba and collector as
+    they are.  (Called in-process, ``main`` leaves the threshold raised and the objects frozen.)
     """
     from driftproc._jit import skip_numba_extensions
 

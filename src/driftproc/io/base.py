@@ -261,7 +261,8 @@ class ReadResult:
     ----------
     df : DataFrame
         One row per epoch, :data:`RAW_COLUMNS` (plus reader-specific extras); built from
-        ``columns`` on first access when the reader gave columns.
+        ``columns`` on first access when the reader gave columns, without copying them: its
+        numeric columns share memory with ``columns`` (``df.copy()`` before editing in place).
     columns : dict
         The same rows as numpy columns (see the module docstring); built from ``df`` on
         first access when the reader gave a DataFrame.

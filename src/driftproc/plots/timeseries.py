@@ -208,6 +208,9 @@ def plot_timeseries(
 ):
     """Draw u, v and speed against time, one panel per drifter.
 
+    The figure is laid out for its size, from the texts it holds (:mod:`driftproc.plots._layout`);
+    resized or given more texts afterwards, it is not laid out again.
+
     Parameters
     ----------
     df : DataFrame or FigureData

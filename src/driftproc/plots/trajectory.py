@@ -255,6 +255,10 @@ def plot_trajectories(
 ):
     """Draw drifter tracks coloured by speed, with starts, ends, surfing events and spikes marked.
 
+    A figure made here (no ``ax``) is laid out for its size, from the texts it holds
+    (:mod:`driftproc.plots._layout`); resized or given more texts afterwards, it is not laid
+    out again.
+
     Parameters
     ----------
     df : DataFrame or FigureData

@@ -224,7 +224,9 @@ class IngestResult:
         UTC, ``drifter``/``source`` :class:`~driftproc.io.base.Codes`), sorted by drifter and
         time; what ``driftproc ingest`` writes (:func:`driftproc.io.stagefile.write_stage_columns`).
     track : DataFrame
-        The same table as a DataFrame (schema columns), built on first access.
+        The same table as a DataFrame (schema columns), built on first access without copying
+        the columns: its numeric and boolean columns share memory with ``columns`` (an edit in
+        place of one shows in the other; ``track.copy()`` first to edit one alone).
     meta : StageMeta
         Provenance payload for the stage file (history record included).
     files : list of dict
