@@ -258,3 +258,22 @@ def test_a_glitch_after_a_ride_leaves_the_ride_surfing(track):
         assert abs((pd.Timestamp(r["start"]) - ride_start).total_seconds()) > 60, r
         assert r["max_speed_m_s"] > 7.0  # what is called a spike is faster than the ceiling
     assert out["surfing"].to_numpy()[205:225].all()
+
+
+def test_an_irregular_log_keeps_the_gap_stages_grid(external):
+    """A GPX track logged every 4-14 s (gpxpy's cerknicko-jezero): the gaps stage puts it on an 8 s
+    grid, whose output's steps are most often 9 s.  Surfing counted its slots from the times at
+    that 9 s, put two fixes in one slot and failed ("grid slots must be strictly increasing");
+    the rows of a gridded segment are its slots."""
+    from driftproc.stages.ingest import ingest
+
+    res = ingest([external / "gpxpy" / "cerknicko-jezero-no-creator.gpx"])
+    g, grep_ = fill_gaps(res.track)
+    assert next(iter(grep_["drifters"].values()))["interval_s"] == 8.0
+    for kw in ({}, {"speed_threshold_m_s": 0.5, "max_gap_s": 60.0}):  # the second refills holes
+        out, rep = reject_surfing(g, **kw)
+        assert len(out) == len(g)
+        real = ~out["interpolated"].to_numpy() & (out["segment"].to_numpy() >= 0)
+        # the fixes that stay are the gaps table's, bit for bit
+        np.testing.assert_array_equal(out["easting"].to_numpy()[real], g["easting"].to_numpy()[real])
+    assert rep["events"]  # the second set of thresholds finds events, so holes were reopened

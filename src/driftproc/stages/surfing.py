@@ -556,13 +556,15 @@ def reject_surfing(
         if good.size == 0:
             continue
         dt = _interval_of_diffs(d_s[A : B - 1], scratch=False) if B - A > 1 else 1.0
-        dt_ns = int(round(dt * _NS))
-        k_all = np.rint((t_ns[A:B] - t_ns[A]) / dt_ns).astype(np.int64)
         max_missing = int(np.floor(max_gap_s / dt + 1e-9))
-        # never join across the gap stage's splits: move each input segment further along
-        # the slot axis than any hole that could be bridged
+        # grid slots: the table is gridded (fill_gaps), so the rows of an input segment are
+        # consecutive slots; counted by row, not from the times, whose interval found again
+        # here can differ from the one the gaps stage used on an irregular log (8 s there, 9 s
+        # here: two fixes then fell into one slot).  Never join across the gap stage's splits:
+        # each input segment moves further along the slot axis than any hole could bridge.
         sr = seg_in[A:B]
-        k_all += np.maximum(sr, 0) * (int(k_all[-1]) + max_missing + 2)
+        k_all = np.arange(B - A, dtype=np.int64)
+        k_all += np.maximum(sr, 0) * (B - A + max_missing + 2)
         k_good = k_all[good - A]
         s_, e_ = split_runs(k_good, max_missing=max_missing)
         # segment of each good row: the run split_runs put its slot in
