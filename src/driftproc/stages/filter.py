@@ -469,7 +469,8 @@ def _segment_fs(t_ns: np.ndarray, what: str, where) -> float:
             raise SchemaError(
                 f"{what}: {where} is not on a regular {dt:g} s grid (steps from {d.min():g} to "
                 f"{d.max():g} s); filter the output of `driftproc gaps` (or of `driftproc surfing`), "
-                "which puts every drifter on one"
+                "which puts every drifter on one; if it is that output, the log's own time stamps are "
+                "too irregular for the filter (it keeps each fix at its time)"
             )
     return 1.0 / dt
 
