@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from driftproc._runs import true_runs
 from driftproc.plots.data import FigureData, figure_data, utc_ns
 
 if TYPE_CHECKING:
@@ -41,9 +42,7 @@ def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     >>> runs(np.array([0, 1, 1, 0, 1], bool))
     (array([1, 4]), array([3, 5]))
     """
-    m = np.asarray(mask, dtype=np.int8)
-    d = np.diff(np.r_[0, m, 0])
-    return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    return true_runs(mask)
 
 
 def event_spans(mask: np.ndarray, t_ns: np.ndarray, *, min_width_ns: float = 0.0) -> tuple[np.ndarray, np.ndarray]:

@@ -76,8 +76,9 @@ import logging
 import numpy as np
 import pandas as pd
 
+from driftproc._runs import true_runs
 from driftproc.errors import SchemaError
-from driftproc.stages._assemble import assemble, true_runs
+from driftproc.stages._assemble import assemble
 from driftproc.stages.frame import frame_rotation
 from driftproc.stages.gaps import (
     _interval_of_diffs,

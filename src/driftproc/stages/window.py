@@ -77,6 +77,8 @@ from typing import Any
 
 import numpy as np
 
+from driftproc._runs import true_runs
+
 __all__ = ["WindowParams", "in_water_mask", "mask_to_windows", "windows_to_mask", "KINDS"]
 
 _NS = 1_000_000_000
@@ -147,12 +149,6 @@ def _dilate(centre: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     np.add.at(d, lo[centre], 1)
     np.add.at(d, hi[centre] + 1, -1)
     return np.cumsum(d[:-1]) > 0
-
-
-def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Start and (exclusive) end indices of the true runs of a boolean array."""
-    d = np.diff(np.r_[0, mask.astype(np.int8), 0])
-    return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
 def median(a) -> Any:
@@ -294,14 +290,14 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
 
     # a vehicle is a *sustained* speed: a centre run shorter than vehicle_min_s is a spike that
     # got through the running median into a window end, or a burst, not a drive
-    va, vb = _runs(veh_c)
+    va, vb = true_runs(veh_c)
     for a, b in zip(va, vb):  # a few runs per day
         if t[b - 1] - t[a] < p.vehicle_min_s:
             veh_c[a:b] = False
     still = _dilate(still_c, lo_s, hi_s)
     # a window that passes the test may end in the first metres of a departure: trim each
     # stationary run at either end to the fixes within 2 still_radius_m of its median position
-    sa_, sb_ = _runs(still)
+    sa_, sb_ = true_runs(still)
     for a, b in zip(sa_, sb_):  # a few runs per day
         core = still_c[a:b]
         ce, cn = median(pe[a:b][core]), median(pn[a:b][core])
@@ -311,7 +307,7 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
             still[a + near[-1] + 1: b] = False
     veh = _dilate(veh_c, lo60, hi60)
     walk = np.zeros(m, bool)
-    wa, wb = _runs(walk_c)
+    wa, wb = true_runs(walk_c)
     for a, b in zip(wa, wb):  # walking runs: a few per day
         if t[b - 1] - t[a] < p.walk_min_s:
             continue
@@ -326,7 +322,7 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
     # ends of a kept run where the logger sits still (lying on the sand before the pick-up,
     # held at the water's edge): the fixes within end_radius_m of the run's first (last)
     # robust position, when they last at least end_still_s
-    ka, kb = _runs(label == 0)
+    ka, kb = true_runs(label == 0)
     if (label != 0).any():
         for a, b in zip(ka, kb):  # a few kept runs per day
             for first in (True, False):
@@ -341,7 +337,7 @@ def in_water_mask(t_s, e, n, params: WindowParams | None = None):
                     else:
                         label[b - k: b] = 5
     # remnants between cuts too short to be a deployment
-    ka, kb = _runs(label == 0)
+    ka, kb = true_runs(label == 0)
     if (label != 0).any():  # a record with no cut at all is left whole, however short
         # (codes 1-5; 5: a still end of a drift)
         for a, b in zip(ka, kb):
@@ -397,7 +393,7 @@ def mask_to_windows(t_ns: np.ndarray, keep: np.ndarray, *, max_gap_s: float | No
             # insert a False between the two fixes of each long gap
             keep = np.insert(keep, brk + 1, False)
             t_ns = np.insert(t_ns, brk + 1, t_ns[brk])
-    a, b = _runs(keep)
+    a, b = true_runs(keep)
     return np.column_stack([t_ns[a], t_ns[b - 1]]).astype(np.int64) if a.size else np.zeros((0, 2), np.int64)
 
 
