@@ -4,7 +4,8 @@ On a day's log the figures' fixed cost is most of a ``driftproc run``: importing
 ``matplotlib.pyplot`` and loading its fonts take 0.5-0.8 s of one core, during which the
 other core of a 2-core laptop idles.  A :class:`FigureWorker` forks at the start of the run;
 the child imports matplotlib (and draws a throw-away text so the font is loaded) while the
-parent ingests and filters, then draws the figures it is sent.  Measured on this 2-core
+parent ingests and filters (for a log over ``WARM_NOW_MAX_BYTES``, once the parent has parsed
+it), then draws the figures it is sent.  Measured on this 2-core
 machine: ``import numpy, pandas, pyproj, pyarrow.parquet`` then ``matplotlib.pyplot`` in one
 process 1.46-1.81 s, with the second import in a forked child 1.06-1.16 s (threads do not help:
 an import holds the GIL).

@@ -407,8 +407,8 @@ def run_deployment(
     figure_worker : bool
         Draw the figures in a forked process that imports matplotlib while the chain runs
         (:mod:`driftproc._figworker`; Linux, inputs up to 1 GB of logs, else in this process; the
-        columns drawn reach it through a shared file).  The command line turns it on; a library
-        caller with threads of its own should not fork.
+        columns drawn reach it in the message, or from 64 kB through a shared file).  The
+        command line turns it on; a library caller with threads of its own should not fork.
 
     Returns
     -------
@@ -541,8 +541,10 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
         if keep_stages:
             p = out / ingest.file
             pending.append(("ingest", p, pool.submit(_write, res.track, p, res.meta, paths)))
-        for name in processing_stages():
+        order = processing_stages()
+        for name in order:
             spec = stage_spec(name)
+            last = name == order[-1]
             try:
                 df, meta = apply_stage(name, df, meta, tables[name], inputs=(), where=source)
             except (DriftprocError, ValueError) as e:
@@ -550,10 +552,10 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
             # the history names the previous stage's file and its hash when it is on disk
             # (a stage whose table is not kept has no file: its record stands in the history)
             meta.history[-1]["inputs"] = [_wait(*pending.pop())] if pending else []
-            if not keep_frames and name == processing_stages()[0]:
+            if not keep_frames and name == order[0]:
                 res.track = res.track.iloc[:0]  # the ingest table is summarised and written: let it go
             reports[name] = meta.extra.get(name, {})
-            if keep_frames or name == processing_stages()[-1]:
+            if keep_frames or last:
                 frames[name] = df
             if name == "gaps":
                 gaps_df = df
@@ -563,7 +565,6 @@ def _run(paths, out, tables, source, names, created, marker, overwrite, figure, 
                 gaps_df = None
             stage_text[name] = spec.format_report(reports[name])
             log.info("%s", stage_text[name])
-            last = name == processing_stages()[-1]
             if last and figure:
                 # the worker draws from here on, while this process writes the velocity file and
                 # the summary (sent before the write is queued: the write's table conversion

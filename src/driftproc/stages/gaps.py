@@ -473,9 +473,8 @@ def _fill_value(dtype):
         return False
     if pd.api.types.is_float_dtype(dtype):
         return np.nan
-    if pd.api.types.is_integer_dtype(dtype):
-        return -1 if pd.api.types.is_signed_integer_dtype(dtype) else 0
-    return None
+    # integers (the caller passes numpy bool, integer and float columns only)
+    return -1 if pd.api.types.is_signed_integer_dtype(dtype) else 0
 
 
 def fill_gaps(
