@@ -635,7 +635,7 @@ def lowpass(
     use = seg >= 0
     tr = _validated(df, use=use, what="filter input")  # validate_track, keeping what it found
     t_ns, pos_cols = tr.t_ns, tr.pos_cols
-    starts, stops = _segment_bounds(seg, tr.starts, what="filter input") if len(df) else (seg[:0], seg[:0])
+    starts, stops = _segment_bounds(seg, tr.starts, what="filter input")
     raw_cols: list[str] = [c for c in ("easting", "northing", "x", "y") if c in pos_cols]
     n = len(df)
     fs = _sampling_rates(t_ns, starts, stops, cutoff_hz, order, lambda a: _Where(df, seg, a))

@@ -452,6 +452,8 @@ def segment_bounds(df: pd.DataFrame, *, what="input"):
 def _segment_bounds(seg: np.ndarray, blocks: np.ndarray, *, what: str):
     """:func:`segment_bounds` from the segment numbers and the first row of each drifter."""
     n = seg.size
+    if n == 0:
+        return np.empty(0, np.int64), np.empty(0, np.int64)
     change = np.empty(n, bool)
     change[0] = True
     np.not_equal(seg[1:], seg[:-1], out=change[1:])

@@ -467,10 +467,7 @@ def reject_surfing(
         if back.any():
             raise SchemaError("surfing input: times not strictly increasing within a drifter; "
                               "run `driftproc gaps` first")
-    if n:
-        starts, stops = _segment_bounds(seg_in, blocks, what="surfing input")
-    else:
-        starts = stops = np.empty(0, np.int64)
+    starts, stops = _segment_bounds(seg_in, blocks, what="surfing input")
     e = df["easting"].to_numpy(dtype=float)
     n_ = df["northing"].to_numpy(dtype=float)
     t_s = (t_ns - (t_ns[0] if t_ns.size else 0)) / _NS

@@ -673,7 +673,7 @@ def velocity(
     seg = df["segment"].to_numpy(dtype=np.int64)
     tr = _validated(df, use=seg >= 0, what="velocity input")  # validate_track, keeping what it found
     t_ns = tr.t_ns
-    starts, stops = _segment_bounds(seg, tr.starts, what="velocity input") if len(df) else (seg[:0], seg[:0])
+    starts, stops = _segment_bounds(seg, tr.starts, what="velocity input")
     if source != "positions":
         fields = doppler_fields(df.loc[seg >= 0])
     elif len(df):  # validated: the drifters are contiguous blocks
