@@ -23,6 +23,21 @@ def external() -> Path:
     return p
 
 
+@pytest.fixture(autouse=True)
+def _driftproc_logger_restored():
+    """Each test sees the ``driftproc`` logger as it was before it: a CLI invocation
+    (``configure_logging``) gives it a stderr handler and stops it propagating, after which a
+    later test's ``caplog`` on the same pytest worker would see nothing (tests/stages/test_window.py
+    failed so whenever xdist gave a worker a CLI test first)."""
+    import logging
+
+    log = logging.getLogger("driftproc")
+    state = (log.handlers[:], log.level, log.propagate)
+    yield
+    log.handlers[:], log.propagate = state[0], state[2]
+    log.setLevel(state[1])
+
+
 @pytest.fixture(scope="session")
 def sample_data() -> Path:
     p = REPO / "sample_data"
