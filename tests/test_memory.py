@@ -57,3 +57,46 @@ def test_release_returns_heap_pages_on_glibc():
 def test_release_is_safe_to_call_anywhere():
     assert isinstance(release_free_memory(), bool)
     assert isinstance(release_free_memory(), bool)
+
+
+# --------------------------------------------------------------------------- huge_empty
+@pytest.mark.parametrize("nbytes", [0, 1, (4 << 20) - 1, 4 << 20, (16 << 20) + 12345])
+def test_huge_empty_size_dtype_and_alignment(nbytes):
+    import numpy as np
+
+    from driftproc._memory import HUGE_PAGE, huge_empty
+
+    a = huge_empty(nbytes)
+    assert a.dtype == np.uint8 and a.shape == (nbytes,) and a.flags.c_contiguous and a.flags.writeable
+    if nbytes >= 4 << 20:  # large buffers start on a huge-page boundary
+        assert a.ctypes.data % HUGE_PAGE == 0
+    a[:] = 7  # the whole view is usable memory
+    assert int(a.sum()) == 7 * nbytes
+
+
+@pytest.mark.skipif(platform.system() != "Linux", reason="transparent huge pages are a Linux feature")
+def test_huge_empty_faults_fewer_pages_than_np_empty():
+    """Touching a fresh 16 MB huge_empty costs far fewer page faults than a fresh np.empty
+    (when the kernel gives transparent huge pages; else both fault alike and this is skipped)."""
+    code = """
+import resource, numpy as np
+from driftproc._memory import huge_empty
+flt = lambda: resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+def faults(make):  # eight fresh arrays, kept (no reuse of freed memory), of sizes off any 2 MB multiple
+    kept, a0 = [], flt()
+    for k in range(8):
+        x = make((16 << 20) + 4096 * (2 * k + 1)); x[:] = 1; kept.append(x)
+    return flt() - a0
+print(faults(lambda n: np.empty(n, np.uint8)), faults(huge_empty))
+"""
+    try:
+        thp = open("/sys/kernel/mm/transparent_hugepage/enabled").read()
+    except OSError:
+        pytest.skip("no transparent huge pages")
+    if "[never]" in thp:
+        pytest.skip("transparent huge pages are off")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    plain, huge = map(int, out.split())
+    if plain < 8 * 200:  # this kernel already backs plain arrays with huge pages (16 MB: 4096 small pages)
+        pytest.skip(f"np.empty took only {plain} faults")
+    assert huge < plain / 4

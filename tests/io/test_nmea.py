@@ -264,3 +264,46 @@ def test_unicore_high_precision_sentences(external):
     np.testing.assert_allclose(t.loc["07:44:44", ["lat", "lon"]].to_numpy(float),
                                [40.0789773688, 116.2365136922], atol=1e-9)
     assert t.loc["07:33:46", "n_sats"] == 28
+
+
+# --------------------------------------------------------------------------- chunk helpers
+def test_last_line_end_finds_the_last_cr_or_lf():
+    from driftproc.io.nmea import _last_line_end
+
+    def buf(b):
+        return np.frombuffer(b, np.uint8)
+
+    assert _last_line_end(buf(b"$A\n$B\r\n$C"), 10) == 7
+    assert _last_line_end(buf(b"$A\n$B\r\n$C"), 6) == 6  # only the first `end` bytes count
+    assert _last_line_end(buf(b"$A\n$B\r"), 6) == 6
+    assert _last_line_end(buf(b"no line end"), 11) == 0
+    assert _last_line_end(buf(b""), 0) == 0
+    # far from the end: found past the first 64 kB searched
+    big = bytearray(b"x" * 300_000)
+    big[5] = 10
+    assert _last_line_end(buf(bytes(big)), len(big)) == 6
+
+
+def test_count_byte_matches_numpy_across_steps():
+    from driftproc.io.nmea import _count_byte
+
+    rng = np.random.default_rng(1)
+    b = rng.integers(30, 40, 3_000_001).astype(np.uint8)
+    for step in (1, 7, 1 << 20):
+        assert _count_byte(b, 36, step) == int(np.count_nonzero(b == 36))
+    assert _count_byte(b[:0], 36) == 0
+
+
+def test_columns_block_gives_separate_aligned_columns():
+    from driftproc.io.nmea import _EPOCH_FIELDS, _columns_block
+
+    cols = _columns_block(_EPOCH_FIELDS, 1001)
+    assert list(cols) == [name for name, _ in _EPOCH_FIELDS]
+    base = cols[_EPOCH_FIELDS[0][0]].ctypes.data
+    for (_, dt), v in zip(_EPOCH_FIELDS, cols.values()):  # 64-byte steps in one buffer: aligned for any dtype
+        assert v.dtype == np.dtype(dt) and v.shape == (1001,) and (v.ctypes.data - base) % 64 == 0
+        assert v.flags.aligned and v.flags.c_contiguous
+        v[:] = 1
+    for k, (name, _) in enumerate(_EPOCH_FIELDS):  # writing one column leaves the others alone
+        cols[name][:] = k + 2
+    assert all((cols[name] == k + 2).all() for k, (name, _) in enumerate(_EPOCH_FIELDS))

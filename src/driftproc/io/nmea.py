@@ -52,6 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from driftproc._jit import KernelSet, wrap_i64
+from driftproc._memory import huge_empty
 from driftproc.errors import InputError, ParseError
 from driftproc.io.base import NAT, ReadResult, raw_columns
 from driftproc.schema import KNOT_MS, Flag
@@ -821,10 +822,35 @@ def _parse_chunk(data: bytes | memoryview, final: bool, ck_mode: int, counts: np
 
 
 def _run_kernels(scan, merge, buf, final, ck_mode, counts, *, as_lists: bool):
-    cap = buf.count(b"$") + 1 if isinstance(buf, bytes) else int(np.count_nonzero(buf == 36)) + 1
-    s = {name: np.empty(cap, dt) for name, dt in _SENT_FIELDS}
+    cap = buf.count(b"$") + 1 if isinstance(buf, bytes) else _count_byte(buf, 36) + 1
+    s = _columns_block(_SENT_FIELDS, cap)
     nsent, used = scan(buf, final, ck_mode, *(s[name] for name, _ in _SENT_FIELDS), counts)
     return _merge_sentences(merge, {k: v[:nsent] for k, v in s.items()}, as_lists=as_lists), used
+
+
+def _count_byte(buf: np.ndarray, value: int, step: int = 1 << 20) -> int:
+    """How many bytes of ``buf`` equal ``value``, compared 1 MB at a time.
+
+    ``np.count_nonzero(buf == value)`` on a 16 MB chunk makes a fresh 16 MB mask, page-faulted
+    in every time; the 1 MB masks reuse the same heap memory.
+    """
+    return sum(int(np.count_nonzero(buf[i:i + step] == value)) for i in range(0, buf.size, step))
+
+
+def _columns_block(fields, n: int) -> dict:
+    """Empty columns ``{name: array of n}`` of ``fields`` ``[(name, dtype)]``, as views of one buffer.
+
+    One allocation in huge pages (:func:`driftproc._memory.huge_empty`) instead of one per
+    column: a 16 MB chunk's ~30 sentence and epoch columns are 0.2-2 MB each, below the 4 MB
+    from which numpy asks the kernel for huge pages, and were page-faulted in 4 kB at a time.
+    Each column starts on a 64-byte boundary of the buffer.
+    """
+    offsets, total = [], 0
+    for _, dt in fields:
+        offsets.append(total)
+        total += -(-n * np.dtype(dt).itemsize // 64) * 64
+    block = huge_empty(total)
+    return {name: block[o:o + n * np.dtype(dt).itemsize].view(dt) for (name, dt), o in zip(fields, offsets)}
 
 
 def _scan_lines(data: bytes, ck_mode: int, counts: np.ndarray) -> dict:
@@ -837,7 +863,7 @@ def _scan_lines(data: bytes, ck_mode: int, counts: np.ndarray) -> dict:
 def _merge_sentences(merge, s: dict, *, as_lists: bool) -> dict:
     """Epochs of the sentence columns ``s`` (``_merge`` run plain or compiled)."""
     nsent = len(s["typ"])
-    e = {name: np.empty(max(nsent, 1), dt) for name, dt in _EPOCH_FIELDS}
+    e = _columns_block(_EPOCH_FIELDS, max(nsent, 1))
     # plain Python reads list items (Python ints/floats: numba's typing of `1 << t` on an int8 t
     # is int64, numpy's would be int8)
     ins = [s[name].tolist() if as_lists else s[name] for name, _ in _SENT_FIELDS]
@@ -950,6 +976,22 @@ class _Bar:
 NUMBA_THREADS = 2
 
 
+def _last_line_end(buf: np.ndarray, end: int) -> int:
+    """The index after the last line feed or carriage return in ``buf[:end]`` (0 when there is none).
+
+    Searched in the last 64 kB first (a chunk's last line end is close to its end).
+    """
+    step = 1 << 16
+    hi = end
+    while hi > 0:
+        lo = max(hi - step, 0)
+        ends = np.flatnonzero((buf[lo:hi] == 10) | (buf[lo:hi] == 13))
+        if ends.size:
+            return lo + int(ends[-1]) + 1
+        hi, step = lo, step * 4
+    return 0
+
+
 def _read_epochs(path: Path, ck_mode: int, chunk_bytes: int, engine: str = "auto",
                  progress: bool | None = None):
     """Parse a file in line-aligned chunks (compiled: on worker threads, kernels release the GIL).
@@ -996,26 +1038,29 @@ def _read_epochs(path: Path, ck_mode: int, chunk_bytes: int, engine: str = "auto
                 # read straight after the carried tail into a new buffer (one copy of the bytes, not
                 # three: chunks in flight on the worker threads keep their own buffers)
                 k = len(carry)
-                # sized to what is left (+64 kB for a file still growing): a bytearray is zero-filled,
-                # 16 MB of it costs 35 ms on a 138 kB file
-                buf = bytearray(k + min(chunk_bytes, max(size - total, 0) + (64 << 10)))
-                buf[:k] = carry
-                got = f.readinto(memoryview(buf)[k:])
+                # sized to what is left (+64 kB for a file still growing); a numpy buffer, not a
+                # bytearray: it is not zero-filled (16 MB of zeros cost 35 ms on a 138 kB file),
+                # and it is in huge pages (a 140 MB log read into 4 kB pages took 35,000 page
+                # faults): driftproc._memory.huge_empty
+                buf = huge_empty(k + min(chunk_bytes, max(size - total, 0) + (64 << 10)))
+                buf[:k] = np.frombuffer(carry, np.uint8)
+                mv = memoryview(buf)
+                got = f.readinto(mv[k:])
                 end = k + got
-                sha.update(memoryview(buf)[k:end])
+                sha.update(mv[k:end])
                 total += got
                 bar.update(got)
                 data: bytes | memoryview
                 if not got:
                     data, carry = carry, b""
                 else:
-                    cut = max(buf.rfind(b"\n", 0, end), buf.rfind(b"\r", 0, end)) + 1
+                    cut = _last_line_end(buf, end)
                     if cut <= 0 and end < 4 * chunk_bytes:
-                        carry = bytes(memoryview(buf)[:end])  # no line end yet: read more
+                        carry = bytes(mv[:end])  # no line end yet: read more
                         continue
                     if cut <= 0:
                         cut = end  # a pathological file without line ends
-                    data, carry = memoryview(buf)[:cut], bytes(memoryview(buf)[cut:end])
+                    data, carry = mv[:cut], bytes(mv[cut:end])
                 if len(data):
                     results.append(ex.submit(work, data) if ex is not None else work(data))
                 while len(results) > 2 or (results and (not got or ex is None)):
@@ -1031,7 +1076,9 @@ def _read_epochs(path: Path, ck_mode: int, chunk_bytes: int, engine: str = "auto
     if not parts:
         ep = {name: np.empty(0, dt) for name, dt in _EPOCH_FIELDS}
     else:
-        ep = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        ep = _columns_block([(name, v.dtype) for name, v in parts[0].items()], sum(len(p["tod"]) for p in parts))
+        for name, col in ep.items():
+            np.concatenate([p[name] for p in parts], out=col)
     return ep, counts, total, sha.hexdigest()
 
 
@@ -1147,7 +1194,8 @@ def read_nmea(
     # keep epochs that carry a position or at least a fix statement
     has_pos = ~np.isnan(ep["lat"])
     keep = has_pos | (ep["q"] == 0) | (ep["stat"] == 0)
-    days, ep = days[keep], {k: v[keep] for k, v in ep.items()}
+    if not keep.all():  # (usually every epoch is kept: no copy of the columns then)
+        days, ep = days[keep], {k: v[keep] for k, v in ep.items()}
     n = len(days)
     time_ns = np.where(days >= 0, days * DAY_NS + ep["tod"], NAT)  # int64 min is NaT
 
