@@ -241,8 +241,8 @@ def test_a_long_record_is_drawn_with_its_extremes():
     fig = plot_timeseries(big, max_points=4000)
     speed = next(ln for ln in fig.axes[0].lines if ln.get_label() == "speed")
     y = np.asarray(speed.get_ydata(), float)
-    # thinned (4 points a quarter pixel, and the ends of 200 segments) and its highest sample kept
-    assert y.size < 4 * 4 * fig.bbox.width + 4 * 200 * 2 < len(big) and np.nanmax(y) == 3.0
+    # thinned (4 points a half pixel, and the ends of 200 segments) and its highest sample kept
+    assert y.size < 4 * 2 * fig.bbox.width + 4 * 200 * 2 < len(big) and np.nanmax(y) == 3.0
     plt.close(fig)
 
 
@@ -359,7 +359,7 @@ def _grow(mask: np.ndarray) -> np.ndarray:
 
 
 def test_a_long_line_thinned_to_its_envelope_draws_the_pixels_of_the_whole_line():
-    """200,000 samples of noise, a random walk and gaps: thinned (about 4 points per bin of a quarter
+    """200,000 samples of noise, a random walk and gaps: thinned (about 4 points per bin of half a
     pixel) against every sample drawn.  The same ink within one pixel either way (nothing lost,
     nothing added), and the two images differ by less than one grey level on average; what does
     differ is the antialiased fringe of the lines (the thinning the figure had before, 20,000
@@ -382,7 +382,7 @@ def test_a_long_line_thinned_to_its_envelope_draws_the_pixels_of_the_whole_line(
         fig = plot_timeseries(data, max_points=max_points)
         if max_points < n:
             drawn = sum(len(ln.get_ydata()) for ln in fig.axes[0].lines)
-            assert drawn < 3 * 4 * 4 * fig.bbox.width + 1000  # thinned: 4 points a bin, 4 bins a pixel
+            assert drawn < 3 * 4 * 2 * fig.bbox.width + 1000  # thinned: 4 points a bin, 2 bins a pixel
         fig.canvas.draw()
         imgs.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].astype(int))
         plt.close(fig)

@@ -32,8 +32,11 @@ __all__ = ["event_spans", "plot_timeseries", "runs", "save_timeseries_figure", "
 #: what a figure of an empty velocity table says instead
 EMPTY_TEXT = ("no velocity samples to draw: every segment was too short for the filter, or no fix was kept\n"
               "(summary.txt gives the counts per drifter)")
-#: width (pixels of the time axis) of the bins through whose envelope a long line is drawn (:func:`thin_line`)
-ENVELOPE_BIN_PX = 0.25
+#: width (pixels of the figure, so at most this many of the time axis) of the bins through whose envelope a
+#: long line is drawn (:func:`thin_line`).  Half a pixel: at 1e6 epochs 12,000 points a line and 0.03 s less
+#: drawing than a quarter pixel (18,000), for 0.6 grey levels of mean difference from every sample drawn
+#: (0.5 at a quarter) and the same inked pixels (tests/plots/test_figures.py)
+ENVELOPE_BIN_PX = 0.5
 
 
 def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
