@@ -453,6 +453,13 @@ def write_stage_columns(
     return _write_table(table, path, meta)
 
 
+#: zstd level of the stage files.  One of zstd's fast (negative) levels: on a 1e6-epoch run's tables
+#: (byte-stream-split floats) -3 wrote the velocity file in 0.337 s (CPU 0.306 s) and 61.2 MB, the
+#: ingest file in 0.209 s and 33.5 MB, against 0.364 s, 61.6 MB and 0.221 s, 34.6 MB at Arrow's
+#: default (1); -5 is faster still but makes larger files.  Readers do not depend on the level.
+ZSTD_LEVEL = -3
+
+
 def _write_table(table: pa.Table, path: Path, meta: StageMeta) -> Path:
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -471,6 +478,7 @@ def _write_table(table: pa.Table, path: Path, meta: StageMeta) -> Path:
             table,
             f,
             compression="zstd",
+            compression_level=ZSTD_LEVEL,
             use_byte_stream_split=float_cols or False,
             use_dictionary=[c for c in ("drifter", "source") if c in names] or False,
         )
