@@ -64,14 +64,25 @@ def test_release_is_safe_to_call_anywhere():
 def test_huge_empty_size_dtype_and_alignment(nbytes):
     import numpy as np
 
-    from driftproc._memory import HUGE_PAGE, huge_empty
+    from driftproc._memory import huge_empty, huge_page_bytes
 
     a = huge_empty(nbytes)
     assert a.dtype == np.uint8 and a.shape == (nbytes,) and a.flags.c_contiguous and a.flags.writeable
-    if nbytes >= 4 << 20:  # large buffers start on a huge-page boundary
-        assert a.ctypes.data % HUGE_PAGE == 0
+    page = huge_page_bytes()
+    if nbytes >= 4 << 20 and 0 < page <= max(nbytes // 8, 2 << 20):  # large: on a huge-page boundary
+        assert a.ctypes.data % page == 0
     a[:] = 7  # the whole view is usable memory
     assert int(a.sum()) == 7 * nbytes
+
+
+def test_huge_page_bytes_is_the_kernels_size_or_zero():
+    from driftproc._memory import huge_page_bytes
+
+    page = huge_page_bytes()
+    if platform.system() != "Linux":
+        assert page == 0
+    else:
+        assert page == 0 or (page >= 1 << 20 and page & (page - 1) == 0)  # a power of two from 1 MB
 
 
 @pytest.mark.skipif(platform.system() != "Linux", reason="transparent huge pages are a Linux feature")
@@ -89,12 +100,15 @@ def faults(make):  # eight fresh arrays, kept (no reuse of freed memory), of siz
     return flt() - a0
 print(faults(lambda n: np.empty(n, np.uint8)), faults(huge_empty))
 """
-    try:
-        thp = open("/sys/kernel/mm/transparent_hugepage/enabled").read()
-    except OSError:
-        pytest.skip("no transparent huge pages")
-    if "[never]" in thp:
-        pytest.skip("transparent huge pages are off")
+    import numpy as np
+
+    from driftproc._memory import huge_page_bytes
+
+    if huge_page_bytes() != 2 << 20:
+        pytest.skip("no 2 MB transparent huge pages")
+    madvise = getattr(getattr(np, "_core", None), "multiarray", None) or np.core.multiarray
+    if not getattr(madvise, "_get_madvise_hugepage", lambda: True)():
+        pytest.skip("numpy does not ask for huge pages (NUMPY_MADVISE_HUGEPAGE=0)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     plain, huge = map(int, out.split())
     if plain < 8 * 200:  # this kernel already backs plain arrays with huge pages (16 MB: 4096 small pages)

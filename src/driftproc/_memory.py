@@ -1,6 +1,7 @@
-"""Give the heap pages freed by a finished stage back to the operating system.
+"""The process's memory: freed heap pages back to the system, kept for reuse, or huge pages.
 
-A run passes several 100-250 MB tables from stage to stage (1e6 epochs).  glibc keeps the
+:func:`release_free_memory` gives the heap pages freed by a finished stage back to the operating
+system.  A run passes several 100-250 MB tables from stage to stage (1e6 epochs).  glibc keeps the
 memory of freed numpy arrays in its heap (its mmap threshold grows to 32 MB after the first
 large free, so 8 MB columns come from the heap), and the next stage's tables do not always fit
 the holes: measured on a 1e6-epoch ``run`` without figures, the resident size climbed to
@@ -10,7 +11,11 @@ run's peak to 0.84 GB and its resident size after the chain from 0.89 to 0.63 GB
 measurable change of time.  Fixing the mmap threshold instead (``M_MMAP_THRESHOLD``) lowered
 the peak as much but cost 2 s of system time in page faults.
 
-Elsewhere than glibc (macOS, Windows, musl) this is a no-op.
+:func:`keep_freed_memory` does the opposite for a short-lived process (the figure worker), and
+:func:`huge_empty` allocates a large buffer that the kernel can back with transparent huge pages
+whole (the NMEA reader's chunk buffers).
+
+Elsewhere than glibc (macOS, Windows, musl) the first two are no-ops and the third is ``np.empty``.
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ import ctypes
 import functools
 import sys
 
-__all__ = ["HUGE_PAGE", "huge_empty", "keep_freed_memory", "release_free_memory"]
+__all__ = ["huge_empty", "huge_page_bytes", "keep_freed_memory", "release_free_memory"]
 
 
 @functools.cache
@@ -73,8 +78,26 @@ def release_free_memory() -> bool:
     return True
 
 
-#: the transparent huge page size of x86-64 and arm64 Linux (2 MB)
-HUGE_PAGE = 2 << 20
+@functools.cache
+def huge_page_bytes() -> int:
+    """The size of a transparent huge page on this Linux system, bytes; 0 where there are none.
+
+    Read from ``/sys/kernel/mm/transparent_hugepage/hpage_pmd_size`` (2 MB on x86-64 and on
+    arm64 with 4 kB pages; 32 MB or 512 MB with 16 or 64 kB pages); 0 off Linux, or when
+    transparent huge pages are switched off (``[never]``).
+    """
+    if not sys.platform.startswith("linux"):
+        return 0
+    base = "/sys/kernel/mm/transparent_hugepage/"
+    try:
+        with open(base + "enabled") as f:
+            if "[never]" in f.read():
+                return 0
+        with open(base + "hpage_pmd_size") as f:
+            return int(f.read().strip())
+    except (OSError, ValueError):
+        return 0
+
 
 #: from this size (numpy's own threshold for asking the kernel for huge pages) :func:`huge_empty`
 #: aligns its buffer
@@ -82,20 +105,34 @@ _HUGE_MIN = 4 << 20
 
 
 def huge_empty(nbytes: int):
-    """An uninitialised ``uint8`` numpy array of ``nbytes`` that starts on a 2 MB boundary (from 4 MB).
+    """An uninitialised ``uint8`` array that starts on a huge-page boundary, where that helps.
 
-    numpy asks the kernel for transparent huge pages for every array from 4 MB
-    (``madvise(MADV_HUGEPAGE)``), but glibc places such an array at an address 16 bytes past a
-    page: only the 2 MB pages wholly inside it can be huge, and the partial ones at both ends,
-    about 2 MB on average, are faulted in 4 kB at a time (measured: 500-550 faults for a fresh
-    16 or 64 MB array, against 9-33 for this one).  On this 2-core VM a page fault costs
-    microseconds.  The array is a view of one 2 MB larger; the unused head is never touched.
-    Below 4 MB (or where huge pages are not used) it is a plain ``np.empty``.
+    On Linux numpy asks the kernel for transparent huge pages for every array from 4 MB
+    (``madvise(MADV_HUGEPAGE)``, unless ``NUMPY_MADVISE_HUGEPAGE=0``), but glibc places such an
+    array at an address 16 bytes past a page: only the huge pages wholly inside it can be huge,
+    and the partial ones at both ends, one huge page on average, are faulted in 4 kB at a time
+    (measured on this 2-core VM: 500-550 faults for a fresh 16 or 64 MB array, against 9-33 for
+    this one, each fault costing microseconds).  The array returned is a view, starting on a
+    huge-page boundary, of one a huge page larger; the unused head is never touched, so it is
+    never resident.
+
+    Parameters
+    ----------
+    nbytes : int
+        Size of the buffer, bytes.
+
+    Returns
+    -------
+    ndarray of uint8, shape (nbytes,)
+        Contiguous and writeable.  Below 4 MB, off Linux, without transparent huge pages
+        (:func:`huge_page_bytes` 0), or where a huge page is over 2 MB and over an eighth of
+        ``nbytes``: a plain ``np.empty``.
     """
     import numpy as np
 
-    if nbytes < _HUGE_MIN:
+    page = huge_page_bytes()
+    if nbytes < _HUGE_MIN or page <= 0 or page > max(nbytes // 8, 2 << 20):
         return np.empty(nbytes, np.uint8)
-    raw = np.empty(nbytes + HUGE_PAGE, np.uint8)
-    off = -raw.ctypes.data % HUGE_PAGE
+    raw = np.empty(nbytes + page, np.uint8)
+    off = -raw.ctypes.data % page
     return raw[off:off + nbytes]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import operator
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -288,10 +289,12 @@ def test_count_byte_matches_numpy_across_steps():
     from driftproc.io.nmea import _count_byte
 
     rng = np.random.default_rng(1)
-    b = rng.integers(30, 40, 3_000_001).astype(np.uint8)
-    for step in (1, 7, 1 << 20):
-        assert _count_byte(b, 36, step) == int(np.count_nonzero(b == 36))
-    assert _count_byte(b[:0], 36) == 0
+    small = rng.integers(30, 40, 10_001).astype(np.uint8)
+    for step in (1, 7, 4096, 1 << 20):
+        assert _count_byte(small, 36, step) == int(np.count_nonzero(small == 36))
+    big = rng.integers(30, 40, 3_000_001).astype(np.uint8)  # three 1 MB steps and a partial one
+    assert _count_byte(big, 36) == int(np.count_nonzero(big == 36))
+    assert _count_byte(big[:0], 36) == 0
 
 
 def test_columns_block_gives_separate_aligned_columns():
@@ -307,3 +310,24 @@ def test_columns_block_gives_separate_aligned_columns():
     for k, (name, _) in enumerate(_EPOCH_FIELDS):  # writing one column leaves the others alone
         cols[name][:] = k + 2
     assert all((cols[name] == k + 2).all() for k, (name, _) in enumerate(_EPOCH_FIELDS))
+
+
+def test_a_log_read_in_several_large_chunks_equals_one_read(tmp_path):
+    """Chunks of 4 MB and more are read into huge-page buffers (views of a larger array) and
+    parsed on the reader's threads: a 9 MB log read in 4 MB chunks gives what one chunk gives,
+    with lines cut at every chunk end."""
+    import hashlib
+
+    src = (Path(__file__).resolve().parents[2] / "sample_data" / "fieldday").glob("*.nmea")
+    one = max(src, key=lambda p: p.stat().st_size).read_bytes()
+    p = tmp_path / "big.nmea"
+    p.write_bytes(one * (9_000_000 // len(one) + 1))
+    assert p.stat().st_size > 2 * (4 << 20)
+
+    def digest(res):
+        h = hashlib.sha256()
+        for k, v in res.columns.items():
+            h.update(k.encode() + np.ascontiguousarray(getattr(v, "codes", v)).tobytes())
+        return h.hexdigest(), res.n_records, res.n_bad, res.bad_reasons, res.info["sha256"]
+
+    assert digest(read_nmea(p, chunk_bytes=4 << 20)) == digest(read_nmea(p, chunk_bytes=64 << 20))

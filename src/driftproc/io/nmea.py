@@ -841,9 +841,10 @@ def _columns_block(fields, n: int) -> dict:
     """Empty columns ``{name: array of n}`` of ``fields`` ``[(name, dtype)]``, as views of one buffer.
 
     One allocation in huge pages (:func:`driftproc._memory.huge_empty`) instead of one per
-    column: a 16 MB chunk's ~30 sentence and epoch columns are 0.2-2 MB each, below the 4 MB
-    from which numpy asks the kernel for huge pages, and were page-faulted in 4 kB at a time.
-    Each column starts on a 64-byte boundary of the buffer.
+    column: a 16 MB chunk's 14 sentence columns are 0.2-2 MB each, below the 4 MB from which
+    numpy asks the kernel for huge pages, and were page-faulted in 4 kB at a time.  For columns
+    written whole (a chunk's sentences): the block lives as long as any of its columns.  Each
+    column starts on a 64-byte boundary of the buffer.
     """
     offsets, total = [], 0
     for _, dt in fields:
@@ -863,7 +864,9 @@ def _scan_lines(data: bytes, ck_mode: int, counts: np.ndarray) -> dict:
 def _merge_sentences(merge, s: dict, *, as_lists: bool) -> dict:
     """Epochs of the sentence columns ``s`` (``_merge`` run plain or compiled)."""
     nsent = len(s["typ"])
-    e = _columns_block(_EPOCH_FIELDS, max(nsent, 1))
+    # one array per column, not one block: sized by the sentences but filled only up to the
+    # epochs (about half), so in a huge-page block the unused tails would be resident
+    e = {name: np.empty(max(nsent, 1), dt) for name, dt in _EPOCH_FIELDS}
     # plain Python reads list items (Python ints/floats: numba's typing of `1 << t` on an int8 t
     # is int64, numpy's would be int8)
     ins = [s[name].tolist() if as_lists else s[name] for name, _ in _SENT_FIELDS]
@@ -1076,9 +1079,12 @@ def _read_epochs(path: Path, ck_mode: int, chunk_bytes: int, engine: str = "auto
     if not parts:
         ep = {name: np.empty(0, dt) for name, dt in _EPOCH_FIELDS}
     else:
-        ep = _columns_block([(name, v.dtype) for name, v in parts[0].items()], sum(len(p["tod"]) for p in parts))
-        for name, col in ep.items():
-            np.concatenate([p[name] for p in parts], out=col)
+        # each column in its own huge-page buffer (freed on its own when the reader drops it)
+        n_ep = sum(len(p["tod"]) for p in parts)
+        ep = {}
+        for name, v in parts[0].items():
+            col = huge_empty(n_ep * v.itemsize).view(v.dtype)
+            ep[name] = np.concatenate([p[name] for p in parts], out=col, casting="no")
     return ep, counts, total, sha.hexdigest()
 
 
