@@ -114,3 +114,26 @@ print(faults(lambda n: np.empty(n, np.uint8)), faults(huge_empty))
     if plain < 8 * 200:  # this kernel already backs plain arrays with huge pages (16 MB: 4096 small pages)
         pytest.skip(f"np.empty took only {plain} faults")
     assert huge < plain / 4
+
+
+@pytest.mark.parametrize("n", [0, 1001, 300_000])
+@pytest.mark.parametrize("huge", [False, True])
+def test_empty_columns_gives_separate_aligned_columns(n, huge):
+    import numpy as np
+
+    from driftproc._memory import empty_columns
+
+    dtypes = [np.int8, np.int64, np.int32, np.float64, np.float32, np.uint8, np.int16, bool]
+    cols = empty_columns(n, dtypes, huge=huge)
+    for dt, v in zip(dtypes, cols):  # 64-byte aligned views of one block: aligned for any dtype
+        assert v.dtype == np.dtype(dt) and v.shape == (n,)
+        assert v.flags.aligned and v.flags.c_contiguous and v.flags.writeable
+        assert n == 0 or v.ctypes.data % 64 == 0
+    want = [np.array(k + 2).astype(v.dtype) for k, v in enumerate(cols)]
+    for v, w in zip(cols, want):  # writing one column leaves the others alone
+        v[:] = w
+    assert all((v == w).all() for v, w in zip(cols, want))
+    if n:  # one allocation: the columns lie one after the other, each rounded up to 64 bytes
+        starts = [v.ctypes.data for v in cols]
+        assert starts == sorted(starts)
+        assert starts[-1] - starts[0] == sum(-(-n * np.dtype(d).itemsize // 64) * 64 for d in dtypes[:-1])

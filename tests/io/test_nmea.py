@@ -297,21 +297,6 @@ def test_count_byte_matches_numpy_across_steps():
     assert _count_byte(big[:0], 36) == 0
 
 
-def test_columns_block_gives_separate_aligned_columns():
-    from driftproc.io.nmea import _EPOCH_FIELDS, _columns_block
-
-    cols = _columns_block(_EPOCH_FIELDS, 1001)
-    assert list(cols) == [name for name, _ in _EPOCH_FIELDS]
-    base = cols[_EPOCH_FIELDS[0][0]].ctypes.data
-    for (_, dt), v in zip(_EPOCH_FIELDS, cols.values()):  # 64-byte steps in one buffer: aligned for any dtype
-        assert v.dtype == np.dtype(dt) and v.shape == (1001,) and (v.ctypes.data - base) % 64 == 0
-        assert v.flags.aligned and v.flags.c_contiguous
-        v[:] = 1
-    for k, (name, _) in enumerate(_EPOCH_FIELDS):  # writing one column leaves the others alone
-        cols[name][:] = k + 2
-    assert all((cols[name] == k + 2).all() for k, (name, _) in enumerate(_EPOCH_FIELDS))
-
-
 def test_a_log_read_in_several_large_chunks_equals_one_read(tmp_path):
     """Chunks of 4 MB and more are read into huge-page buffers (views of a larger array) and
     parsed on the reader's threads: a 9 MB log read in 4 MB chunks gives what one chunk gives,

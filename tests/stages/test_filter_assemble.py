@@ -116,7 +116,8 @@ def test_empty_columns_of_object_dtype_are_arrays_of_their_own():
 
 
 def test_true_runs_and_kept_ranges_are_the_padded_diff_runs():
-    from driftproc.stages._assemble import kept_ranges, true_runs
+    from driftproc._runs import true_runs
+    from driftproc.stages._assemble import kept_ranges
 
     rng = np.random.default_rng(1)
     for n in (0, 1, 2, 3, 10, 1000):

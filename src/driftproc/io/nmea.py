@@ -52,7 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from driftproc._jit import KernelSet, wrap_i64
-from driftproc._memory import huge_empty
+from driftproc._memory import empty_columns, huge_empty
 from driftproc.errors import InputError, ParseError
 from driftproc.io.base import NAT, ReadResult, raw_columns
 from driftproc.schema import KNOT_MS, Flag
@@ -823,7 +823,9 @@ def _parse_chunk(data: bytes | memoryview, final: bool, ck_mode: int, counts: np
 
 def _run_kernels(scan, merge, buf, final, ck_mode, counts, *, as_lists: bool):
     cap = buf.count(b"$") + 1 if isinstance(buf, bytes) else _count_byte(buf, 36) + 1
-    s = _columns_block(_SENT_FIELDS, cap)
+    # one block in huge pages for the 14 columns (0.2-2 MB each at 16 MB a chunk: alone, below the
+    # 4 MB from which numpy asks for huge pages, they were faulted in 4 kB at a time); written whole
+    s = dict(zip([name for name, _ in _SENT_FIELDS], empty_columns(cap, [dt for _, dt in _SENT_FIELDS], huge=True)))
     nsent, used = scan(buf, final, ck_mode, *(s[name] for name, _ in _SENT_FIELDS), counts)
     return _merge_sentences(merge, {k: v[:nsent] for k, v in s.items()}, as_lists=as_lists), used
 
@@ -835,23 +837,6 @@ def _count_byte(buf: np.ndarray, value: int, step: int = 1 << 20) -> int:
     in every time; the 1 MB masks reuse the same heap memory.
     """
     return sum(int(np.count_nonzero(buf[i:i + step] == value)) for i in range(0, buf.size, step))
-
-
-def _columns_block(fields, n: int) -> dict:
-    """Empty columns ``{name: array of n}`` of ``fields`` ``[(name, dtype)]``, as views of one buffer.
-
-    One allocation in huge pages (:func:`driftproc._memory.huge_empty`) instead of one per
-    column: a 16 MB chunk's 14 sentence columns are 0.2-2 MB each, below the 4 MB from which
-    numpy asks the kernel for huge pages, and were page-faulted in 4 kB at a time.  For columns
-    written whole (a chunk's sentences): the block lives as long as any of its columns.  Each
-    column starts on a 64-byte boundary of the buffer.
-    """
-    offsets, total = [], 0
-    for _, dt in fields:
-        offsets.append(total)
-        total += -(-n * np.dtype(dt).itemsize // 64) * 64
-    block = huge_empty(total)
-    return {name: block[o:o + n * np.dtype(dt).itemsize].view(dt) for (name, dt), o in zip(fields, offsets)}
 
 
 def _scan_lines(data: bytes, ck_mode: int, counts: np.ndarray) -> dict:

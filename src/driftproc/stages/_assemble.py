@@ -8,7 +8,7 @@ rows).  :func:`assemble` gives the same table (columns, order, dtypes, values, i
 shares them) plus the new arrays, and drops rows by concatenating the kept row ranges
 (a memory copy per column, no index).
 
-New columns are carved from one allocation (:func:`empty_columns`): the pages of a fresh
+New columns are carved from one allocation (:func:`driftproc._memory.empty_columns`): the pages of a fresh
 allocation are mapped at their first write, and numpy asks the kernel for 2 MB pages only for
 allocations of 4 MB or more (``madvise``), which one block for all the columns of a table gets
 for nearly all its bytes.  Measured after ``malloc_trim`` (as ``driftproc run`` does between
@@ -21,10 +21,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from driftproc._memory import empty_columns
 from driftproc._runs import true_runs
 from driftproc.errors import SchemaError
 
-__all__ = ["assemble", "empty_columns", "kept_ranges", "true_runs"]
+__all__ = ["assemble", "empty_columns", "kept_ranges"]
 
 
 def kept_ranges(keep: np.ndarray) -> np.ndarray:
@@ -35,32 +36,6 @@ def kept_ranges(keep: np.ndarray) -> np.ndarray:
     """
     a, b = true_runs(keep)
     return np.column_stack([a, b])
-
-
-def empty_columns(n: int, dtypes) -> list[np.ndarray]:
-    """Uninitialised 1-D arrays of ``n`` values, one per dtype, carved from one allocation.
-
-    Each array is a 64-byte aligned, contiguous, writable view of the block, which lives as
-    long as any of them does (module docstring: why one block); an object dtype gets an array
-    of its own (``None`` filled).
-
-    >>> u, flag = empty_columns(3, [np.float64, bool])
-    >>> u.shape, flag.dtype, u.flags.c_contiguous and u.flags.writeable
-    ((3,), dtype('bool'), True)
-    """
-    dtypes = [np.dtype(d) for d in dtypes]
-    # object columns (references) cannot live in a byte block: each gets its own array
-    sizes = [0 if d.hasobject else -(-n * d.itemsize // 64) * 64 for d in dtypes]
-    block = np.empty(sum(sizes) + 64, np.uint8)
-    off = -block.ctypes.data % 64
-    out = []
-    for d, size in zip(dtypes, sizes):
-        if d.hasobject:
-            out.append(np.empty(n, d))
-            continue
-        out.append(block[off : off + n * d.itemsize].view(d))
-        off += size
-    return out
 
 
 def _values(v):
