@@ -318,27 +318,28 @@ def test_jobs_the_child_cannot_read_are_drawn_in_process(monkeypatch):
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
-@pytest.mark.parametrize("keep", [False, True])
-def test_the_drawing_processes_keep_freed_memory(keep):
-    """In a fresh process (the allocator's settings are the process's): four 8 MB temporaries made and
+def test_the_drawing_processes_keep_freed_memory():
+    """In fresh processes (the allocator's settings are the process's): four 8 MB temporaries made and
     freed twice.  By default glibc gives the freed 32 MB back and faults them in again (about 2,000
     pages); with _keep_freed_memory the second four reuse the first four's memory."""
-    code = f"""if True:
-        import resource
-        import numpy as np
-        from driftproc._figworker import _keep_freed_memory
-        if {keep}:
-            assert _keep_freed_memory()
-        a = np.ones(1_000_000); del a  # the first large free (glibc's threshold adapts)
-        xs = [np.ones(1_000_000) for _ in range(4)]; del xs
-        f = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-        xs = [np.ones(1_000_000) for _ in range(4)]; del xs
-        print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f)
-    """
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
-    faults = int(out.stdout.split()[-1])
-    if keep:
-        assert faults < 100
-    elif faults < 1000:  # the control: what the setting changes, on the glibc it was measured on
-        pytest.skip(f"this allocator reuses freed memory by default ({faults} faults)")
+    def faults(keep: bool) -> int:
+        code = f"""if True:
+            import resource
+            import numpy as np
+            from driftproc._figworker import _keep_freed_memory
+            if {keep}:
+                assert _keep_freed_memory()
+            a = np.ones(1_000_000); del a  # the first large free (glibc's threshold adapts)
+            xs = [np.ones(1_000_000) for _ in range(4)]; del xs
+            f = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+            xs = [np.ones(1_000_000) for _ in range(4)]; del xs
+            print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f)
+        """
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                             env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+        return int(out.stdout.split()[-1])
+
+    default, kept = faults(False), faults(True)
+    if default < 1000:  # the control: what the setting changes, on the glibc it was measured on
+        pytest.skip(f"this allocator reuses freed memory by default ({default} faults)")
+    assert kept < 100 and kept < default / 10

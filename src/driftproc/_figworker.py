@@ -17,10 +17,12 @@ are when the worker fails in any way (it never loses a figure: the parent draws 
 did not report as drawn).
 
 The figures' columns (:class:`~driftproc.plots.data.FigureData`, about 80 MB at 1e6 epochs) are
-not pickled into the pipe: :meth:`FigureWorker.submit` writes their memory once into an
-anonymous shared file (``memfd``) and hands the child its descriptor; the child maps it, and the
-arrays it unpickles are views of that mapping (:func:`_pack`, :func:`_shared_file`,
-:func:`_unpack`).  Measured at 1e6 epochs: 0.05 s in the run's process, nothing in the child.
+not pickled into the pipe: from :data:`SHARED_MIN_BYTES` :meth:`FigureWorker.submit` writes their
+memory once into an anonymous shared file (``memfd``) and hands the child its descriptor; the child
+maps it, and the arrays it unpickles are views of that mapping (:func:`_pack`, :func:`_shared_file`,
+:func:`_unpack`); smaller ones go in the message.  Measured at 1e6 epochs: 0.04 s in the run's
+process, nothing in the child.  Below :data:`AT_ONCE_MAX_ROWS` rows the two figures are drawn at
+the same time (the second in a fork of the child), from it one after the other.
 """
 
 from __future__ import annotations

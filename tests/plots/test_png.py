@@ -34,4 +34,4 @@ def test_png_bytes_of_a_figure_are_no_larger_than_pillows():
     ours = len(png_bytes(px, dpi=110))
     buf = io.BytesIO()
     Image.fromarray(px[..., :3]).save(buf, format="png", compress_level=3)
-    assert ours <= 1.2 * len(buf.getvalue())
+    assert ours <= 1.02 * len(buf.getvalue())  # measured: 4,749 against 4,816 bytes

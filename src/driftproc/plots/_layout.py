@@ -32,8 +32,8 @@ import numpy as np
 from matplotlib.font_manager import FontProperties
 from matplotlib.text import Text
 
-__all__ = ["PAD_PT", "AxisBand", "Measure", "axis_band", "converge", "legend_below", "tick_labels", "tick_out_pt",
-           "wrap_to_width"]
+__all__ = ["LEGEND_GAP_PT", "PAD_PT", "AxisBand", "Measure", "axis_band", "converge", "legend_below", "tick_labels",
+           "tick_out_pt", "wrap_to_width"]
 
 #: room (points) between the figure's edge and what is drawn, and between neighbours: constrained
 #: layout's default ``w_pad``/``h_pad``
@@ -135,10 +135,9 @@ def tick_out_pt(name: str) -> float:
     return float(rc[f"{name}tick.major.size"]) * {"out": 1.0, "inout": 0.5}.get(rc[f"{name}tick.direction"], 0.0)
 
 
-def axis_band(axis, m: Measure, *, labels_on: bool = True) -> AxisBand:
+def axis_band(axis, m: Measure) -> AxisBand:
     """The :class:`AxisBand` of ``axis`` (an ``XAxis`` or ``YAxis``) at its axes' current position.
 
-    ``labels_on``: whether the axis draws its tick labels (an inner panel's shared x axis does not).
     Ticks and tick labels are in the rcParams' style (the run's figures do not restyle them).
     """
     name = axis.axis_name  # "x" or "y"
@@ -147,17 +146,16 @@ def axis_band(axis, m: Measure, *, labels_on: bool = True) -> AxisBand:
     ticks: list[tuple[float, float, float]] = []
     thick = 0.0
     offset = (0.0, 0.0)
-    if labels_on:
-        prop = FontProperties(size=rc[f"{name}tick.labelsize"])
-        for f, s in tick_labels(axis):
-            w, h = m.line(s, prop)
-            ticks.append((f, w, h))
-        if ticks:
-            thick = (size + rc[f"{name}tick.major.pad"]) * m.px_pt + max(
-                (h if name == "x" else w) for _, w, h in ticks)
-        off = axis.get_major_formatter().get_offset()
-        if off:
-            offset = m.line(off, prop)
+    prop = FontProperties(size=rc[f"{name}tick.labelsize"])
+    for f, s in tick_labels(axis):
+        w, h = m.line(s, prop)
+        ticks.append((f, w, h))
+    if ticks:
+        thick = (size + rc[f"{name}tick.major.pad"]) * m.px_pt + max(
+            (h if name == "x" else w) for _, w, h in ticks)
+    off = axis.get_major_formatter().get_offset()
+    if off:
+        offset = m.line(off, prop)
     label = m.extent(axis.label)
     beyond = axis.labelpad * m.px_pt + (label.height if name == "x" else label.width) if label is not None else 0.0
     if name == "x" and offset[1]:  # an x axis' offset text (a date) lies below its tick labels, beside its label
@@ -203,6 +201,10 @@ def wrap_to_width(text: Text, max_px: float, m: Measure, source: str | None = No
             line = word
         out.append(line)
     text.set_text("\n".join(out))
+
+
+#: room (points) between a legend below the axes and the axis label above it
+LEGEND_GAP_PT = 5.0
 
 
 def legend_below(fig, handles, m: Measure, **kw):

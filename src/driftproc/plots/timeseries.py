@@ -345,8 +345,7 @@ def plot_timeseries(
     return fig
 
 
-#: room (points) between the legend and the time axis' label, and between two panels (besides their ticks)
-LEGEND_GAP_PT = 5.0
+#: room (points) between two panels (besides their ticks); the legend's is _layout.LEGEND_GAP_PT
 PANEL_GAP_PT = 6.0
 
 
@@ -358,7 +357,16 @@ def _lay_out(fig, axes: list, *, handles=(), title: str | None = None) -> float:
     the title; between panels their tick labels' overhangs and offset texts.  No layout engine
     (:mod:`driftproc.plots._layout`).  Returns the height (px) the title takes at the top.
     """
-    from driftproc.plots._layout import PAD_PT, Measure, axis_band, converge, legend_below, tick_out_pt, wrap_to_width
+    from driftproc.plots._layout import (
+        LEGEND_GAP_PT,
+        PAD_PT,
+        Measure,
+        axis_band,
+        converge,
+        legend_below,
+        tick_out_pt,
+        wrap_to_width,
+    )
 
     m = Measure(fig)
     W, H = fig.bbox.width, fig.bbox.height

@@ -356,7 +356,7 @@ def plot_trajectories(
     if own_figure:  # placed by _lay_out: to the right, 0.8 of the axes' height, 20 times as tall as wide
         cb = fig.colorbar(lc, cax=fig.add_axes((0.9, 0.1, 0.02, 0.8)), extend="max", extendfrac=0.03)
     else:
-        cb = fig.colorbar(lc, ax=ax, shrink=0.8, pad=0.02, extend="max", extendfrac=0.03)
+        cb = fig.colorbar(lc, ax=ax, shrink=CBAR_SHRINK, pad=CBAR_PAD, extend="max", extendfrac=0.03)
     cb.set_label("speed (m s\u207b\u00b9)")  # Unicode, not mathtext: its parser costs 0.1 s to load
     handles = [Line2D([], [], ls="", marker="o", ms=6, mfc="white", mec="k", label="start"),
                Line2D([], [], ls="", marker="s", ms=5, mfc="k", mec="k", label="end")]
@@ -425,8 +425,6 @@ def plot_trajectories(
 #: and the gap to the axes (a fraction of the axes' width), as ``Figure.colorbar(shrink=0.8, pad=0.02)``
 #: draws it
 CBAR_SHRINK, CBAR_ASPECT, CBAR_PAD = 0.8, 20.0, 0.02
-#: room (points) between the legend and the x axis' label
-LEGEND_GAP_PT = 5.0
 
 
 def _lay_out(fig, ax, cb, handles, origin) -> None:
@@ -437,7 +435,7 @@ def _lay_out(fig, ax, cb, handles, origin) -> None:
     tick labels and label (:mod:`driftproc.plots._layout`).  The axes keep an equal aspect by
     their data limits (``adjustable="datalim"``), so the box is the figure less the margins.
     """
-    from driftproc.plots._layout import PAD_PT, Measure, axis_band, converge, legend_below, wrap_to_width
+    from driftproc.plots._layout import LEGEND_GAP_PT, PAD_PT, Measure, axis_band, converge, legend_below, wrap_to_width
 
     m = Measure(fig)
     W, H = fig.bbox.width, fig.bbox.height
