@@ -112,12 +112,9 @@ class PeakRSS:
 
 def _trim() -> None:
     """Give freed heap pages back (glibc), so a call's extra peak is not hidden by pages kept resident."""
-    try:
-        import ctypes
+    from driftproc._memory import release_free_memory
 
-        ctypes.CDLL("libc.so.6").malloc_trim(0)
-    except (OSError, AttributeError):
-        pass
+    release_free_memory()
 
 
 def timed(fn):

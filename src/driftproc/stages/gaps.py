@@ -444,8 +444,6 @@ def segment_bounds(df: pd.DataFrame, *, what="input"):
     """
     if "segment" not in df.columns:
         raise SchemaError(f"{what}: no 'segment' column; run `driftproc gaps` on the track first")
-    if len(df) == 0:
-        return np.empty(0, np.int64), np.empty(0, np.int64)
     return _segment_bounds(df["segment"].to_numpy(dtype=np.int64), _block_starts(df["drifter"]), what=what)
 
 
