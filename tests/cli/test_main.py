@@ -41,3 +41,33 @@ def test_quick_exit_keeps_collecting_new_garbage(unfrozen):
     a.self = a
     del a
     assert gc.collect() >= 1  # objects made after the freeze are still collected
+
+
+def test_cli_called_in_process_gives_the_callers_logging_back(tmp_path):
+    """A command run in-process (a notebook, CliRunner) configures the ``driftproc`` logger for its
+    own messages and, when it ends, leaves the logger and the capture of warnings as it found them
+    (a caller's ``caplog`` or handlers saw nothing after a command before)."""
+    import logging
+    import warnings
+
+    from click.testing import CliRunner
+
+    from driftproc.cli.main import cli
+
+    log = logging.getLogger("driftproc")
+    mine = logging.NullHandler()
+    before = (log.handlers[:], log.level, log.propagate)
+    log.handlers[:] = [mine]
+    log.setLevel(logging.DEBUG)
+    log.propagate = True
+    show = warnings.showwarning
+    try:
+        # a command that runs (the group's callback configures logging) and fails on its input
+        res = CliRunner().invoke(cli, ["-v", "ingest", str(tmp_path / "no-such.nmea"),
+                                       "-o", str(tmp_path / "o.parquet")])
+        assert res.exit_code != 0 and "no-such.nmea" in res.output
+        assert log.handlers == [mine] and log.level == logging.DEBUG and log.propagate is True
+        assert warnings.showwarning is show  # warnings are not left captured by logging
+    finally:
+        log.handlers[:], log.propagate = before[0], before[2]
+        log.setLevel(before[1])

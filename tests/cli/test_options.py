@@ -36,6 +36,23 @@ def _cfg(tmp_path, text, name="c.toml"):
     return p
 
 
+@pytest.fixture
+def command_level(monkeypatch):
+    """The ``driftproc`` logger's level while each command ran (a command called in-process gives
+    the caller's logging back when it ends: ``cli.main._restore_logging``)."""
+    import driftproc.cli.main as m
+
+    seen: list[int] = []
+    restore = m._restore_logging
+
+    def spy(state):
+        seen.append(logging.getLogger("driftproc").level)
+        restore(state)
+
+    monkeypatch.setattr(m, "_restore_logging", spy)
+    return seen
+
+
 @pytest.mark.parametrize(
     "args, level",
     [
@@ -45,19 +62,19 @@ def _cfg(tmp_path, text, name="c.toml"):
         (["-v", "-q"], logging.WARNING),
     ],
 )
-def test_verbosity_after_the_subcommand(tmp_path, args, level):
+def test_verbosity_after_the_subcommand(tmp_path, args, level, command_level):
     r = CliRunner().invoke(cli, ["gaps", "--help", *args])
     assert r.exit_code == 0 and "--verbose" in r.output and "--quiet" in r.output
     r = CliRunner().invoke(
         cli, ["gaps", str(tmp_path / "missing.parquet"), "-o", str(tmp_path / "g.parquet"), *args]
     )
     assert "No such option" not in r.output
-    assert logging.getLogger("driftproc").level == level
+    assert command_level[-1] == level
 
 
-def test_verbosity_before_and_after_add_up_and_reach_subgroups(tmp_path):
+def test_verbosity_before_and_after_add_up_and_reach_subgroups(tmp_path, command_level):
     CliRunner().invoke(cli, ["-v", "gaps", str(tmp_path / "x.parquet"), "-o", str(tmp_path / "y"), "-v"])
-    assert logging.getLogger("driftproc").level == logging.DEBUG
+    assert command_level[-1] == logging.DEBUG
     r = CliRunner().invoke(cli, ["simulate", "wave", "--help"])
     assert r.exit_code == 0 and "--quiet" in r.output
 

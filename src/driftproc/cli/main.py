@@ -163,7 +163,27 @@ def cli(ctx, verbose, quiet):
     """
     ctx.ensure_object(dict)
     ctx.obj["verbosity"] = verbose - quiet
+    # called in-process (a notebook, a test's CliRunner), the command gives the caller's logging
+    # back as it found it: the logger's handlers, level and propagation, and warnings' capture
+    state = _logging_state()
+    ctx.call_on_close(lambda: _restore_logging(state))
     configure_logging(verbose - quiet)
+
+
+def _logging_state() -> tuple:
+    log = logging.getLogger("driftproc")
+    # logging keeps warnings' own showwarning while it captures them (logging.captureWarnings)
+    return log.handlers[:], log.level, log.propagate, getattr(logging, "_warnings_showwarning", None) is not None
+
+
+def _restore_logging(state: tuple) -> None:
+    handlers, level, propagate, captured = state
+    log = logging.getLogger("driftproc")
+    log.handlers[:] = handlers
+    log.setLevel(level)
+    log.propagate = propagate
+    if not captured:
+        logging.captureWarnings(False)
 
 
 def main() -> None:
